@@ -1,0 +1,296 @@
+"""The onboard agent as a step function: estimation -> planning -> guidance -> control.
+
+`AgentNode.step(inbox) -> outbox` takes the messages that arrived since the last step and
+returns (key, message) pairs to publish. Time is the sim/vehicle time carried by Sensors. No
+Zenoh here: the process shell (agent/process.py), a batch simulator or a test drives it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from agent.config import AgentConfig
+from agent.control.pi import WheelSpeedController
+from agent.estimation.kalman import EstimatorParams, PoseEstimator
+from agent.guidance.pure_pursuit import GuidanceOutput, PathTracker
+from agent.planning.astar import PlanStatus, WorldPath, plan_path
+from agent.planning.grid import GridSpec, OccupancyGrid
+from messages.central import BidRequest
+from messages.command import GoTo, Hold, Land
+from messages.header import Stamper
+from messages.keys import Keys
+from messages.scenario import Scenario, find_vehicle
+from messages.sim import Actuation, CameraFrame, Sensors
+from messages.vehicle import Bid, BidCost, Mode, VehicleState
+from sim.vehicles.diffdrive import body_to_wheels
+
+NS = 1_000_000_000
+FREE_MODES = (Mode.IDLE, Mode.ARRIVED)
+REUSE_BID_PATH_M = 0.05  # a bid's path is reused by the GoTo if the vehicle moved less than this
+
+
+def build_grid(scenario: Scenario, inflation_radius_m: float) -> OccupancyGrid:
+    """The agent's prior map: the scenario's known obstacles, inflated."""
+    spec = GridSpec.covering(scenario.map.width_m, scenario.map.height_m, scenario.map.cell_m)
+    boxes = [(b.xmin_m, b.ymin_m, b.xmax_m, b.ymax_m) for b in scenario.map.obstacles if b.known]
+    return OccupancyGrid.from_boxes(spec, boxes, inflation_radius_m)
+
+
+@dataclass
+class AgentNode:
+    vehicle_id: int
+    scenario: Scenario
+    config: AgentConfig
+    keys: Keys
+    mode: Mode = Mode.IDLE
+    task_id: str = ""
+    goal_xy: tuple[float, float] | None = None
+    last_command_id: int = -1
+    distance_travelled_m: float = 0.0
+    replans: int = 0
+    _bid_paths: dict[str, tuple[tuple[float, float], WorldPath]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        start = find_vehicle(self.scenario, self.vehicle_id)
+        vp = self.scenario.vehicle
+        self.inflation_m = vp.body_radius_m + self.config.inflation_margin_m
+        self.grid = build_grid(self.scenario, self.inflation_m)
+        self.estimator = PoseEstimator(
+            start.x_m,
+            start.y_m,
+            start.yaw_rad,
+            EstimatorParams(
+                wheel_radius_m=vp.wheel_radius_m,
+                axle_length_m=vp.axle_length_m,
+                wheel_speed_std_radps=self.config.wheel_speed_std_radps,
+                camera_std_m=self.config.camera_std_m,
+            ),
+        )
+        self.wheels = WheelSpeedController(self.config.wheel_pi, vp.max_wheel_speed_radps)
+        self.stamper = Stamper(f"agent/{self.vehicle_id}")
+        self.tracker: PathTracker | None = None
+        self.guidance: GuidanceOutput | None = None
+        self.last_stamp_ns: int | None = None
+        self.last_state_ns = -(10**18)
+        self._fixes: list[tuple[int, float, float]] = []
+        self._last_fix_ns = -1
+        self._state_period_ns = int(NS / self.config.state_rate_hz)
+        self._dt_s = 0.05  # until two Sensors have given the real tick length
+        self.path_xy: np.ndarray = np.zeros((0, 2))
+
+    # -- the step --------------------------------------------------------------------------
+    def step(self, inbox: list[Any]) -> list[tuple[str, Any]]:
+        """Handle everything that arrived; on Sensors, estimate, guide and actuate."""
+        out: list[tuple[str, Any]] = []
+        mode_before = self.mode
+        sensors: list[Sensors] = []
+        for message in inbox:
+            match message:
+                case Sensors() if message.vehicle_id == self.vehicle_id:
+                    sensors.append(message)
+                case CameraFrame():
+                    self._store_fix(message)
+                case GoTo() | Hold() | Land() if message.vehicle_id == self.vehicle_id:
+                    self._apply_command(message)
+                case BidRequest():
+                    out.append(self._bid(message))
+        for reading in sensors:
+            self._estimate(reading)
+        if sensors:
+            out.append(self._act(sensors[-1]))
+        stamp = self.last_stamp_ns
+        if stamp is not None and (
+            self.mode != mode_before or stamp - self.last_state_ns >= self._state_period_ns
+        ):
+            out.append(self._state(stamp))
+        return out
+
+    # -- estimation ------------------------------------------------------------------------
+    def _store_fix(self, frame: CameraFrame) -> None:
+        me = str(self.vehicle_id)
+        for fix in frame.fixes:
+            if fix.object_kind == "vehicle" and fix.object_id == me:
+                self._fixes.append((frame.capture_ns, fix.x_m, fix.y_m))
+
+    def _estimate(self, reading: Sensors) -> None:
+        stamp = reading.header.stamp_ns
+        if self.last_stamp_ns is not None and stamp > self.last_stamp_ns:
+            dt = (stamp - self.last_stamp_ns) / NS
+            self._dt_s = dt
+            before = self.estimator.pose
+            self.estimator.predict(reading.wheel_left_radps, reading.wheel_right_radps, dt)
+            after = self.estimator.pose
+            self.distance_travelled_m += math.hypot(after[0] - before[0], after[1] - before[1])
+        if self.last_stamp_ns is None or stamp > self.last_stamp_ns:
+            self.last_stamp_ns = stamp
+        due = sorted(f for f in self._fixes if f[0] <= stamp)
+        self._fixes = [f for f in self._fixes if f[0] > stamp]
+        for capture_ns, x, y in due:
+            if capture_ns > self._last_fix_ns:
+                self.estimator.update_position(x, y)
+                self._last_fix_ns = capture_ns
+        if reading.range_hits_xy and self.grid.add_obstacle_points(
+            reading.range_hits_xy, self.inflation_m
+        ):
+            self._replan_if_blocked()
+
+    # -- planning --------------------------------------------------------------------------
+    def _position(self) -> tuple[float, float]:
+        x, y, _ = self.estimator.pose
+        return (x, y)
+
+    def _plan(self, goal: tuple[float, float]) -> WorldPath:
+        return plan_path(self.grid, self._position(), goal)
+
+    def _replan_if_blocked(self) -> None:
+        if self.tracker is None or self.goal_xy is None or self.mode != Mode.GOING:
+            return
+        if not self._path_blocked(self.path_xy):
+            return
+        self.replans += 1
+        self._follow(self._plan(self.goal_xy))
+
+    def _path_blocked(self, points_xy: np.ndarray) -> bool:
+        spec = self.grid.spec
+        for (x0, y0), (x1, y1) in zip(points_xy[:-1], points_xy[1:], strict=True):
+            samples = max(2, int(math.hypot(x1 - x0, y1 - y0) / (spec.cell_m / 2)) + 1)
+            for t in np.linspace(0.0, 1.0, samples):
+                row, col = spec.world_to_cell(x0 + t * (x1 - x0), y0 + t * (y1 - y0))
+                if spec.in_bounds(row, col) and self.grid.inflated[row, col]:
+                    # the start may sit in the margin: only cells ahead of the vehicle count
+                    if (
+                        math.hypot(
+                            x0 + t * (x1 - x0) - self._position()[0],
+                            y0 + t * (y1 - y0) - self._position()[1],
+                        )
+                        > self.inflation_m
+                    ):
+                        return True
+        return False
+
+    def _follow(self, path: WorldPath) -> None:
+        if path.status is PlanStatus.OK:
+            self.tracker = PathTracker(path.points_xy, self.config.pursuit)
+            self.path_xy = path.points_xy
+            self.mode = Mode.GOING
+        else:
+            self.tracker = None
+            self.mode = Mode.BLOCKED
+
+    def _bid(self, request: BidRequest) -> tuple[str, Bid]:
+        key = self.keys.bid(self.vehicle_id)
+        stamp = self.last_stamp_ns or 0
+        available = self.mode in FREE_MODES
+        costs: list[BidCost] = []
+        if available:
+            here = self._position()
+            for target in request.targets:
+                path = self._plan((target.x_m, target.y_m))
+                self._bid_paths[target.target_id] = (here, path)
+                costs.append(
+                    BidCost(
+                        target_id=target.target_id,
+                        reachable=path.status is PlanStatus.OK,
+                        path_length_m=path.length_m if path.status is PlanStatus.OK else -1.0,
+                    )
+                )
+        return key, Bid(
+            header=self.stamper.header(key, stamp),
+            vehicle_id=self.vehicle_id,
+            round_id=request.round_id,
+            available=available,
+            costs=tuple(costs),
+        )
+
+    # -- commands --------------------------------------------------------------------------
+    def _apply_command(self, command: GoTo | Hold | Land) -> None:
+        if command.command_id <= self.last_command_id:
+            return  # a resend of what we already do
+        self.last_command_id = command.command_id
+        match command:
+            case GoTo():
+                self.task_id = command.target_id
+                self.goal_xy = (command.x_m, command.y_m)
+                self._follow(self._path_for(command))
+            case Hold():
+                self.mode = Mode.HOLDING
+                self.tracker = None
+            case Land():
+                self.mode = Mode.LANDED
+                self.tracker = None
+                self.task_id = ""
+                self.goal_xy = None
+
+    def _path_for(self, command: GoTo) -> WorldPath:
+        cached = self._bid_paths.pop(command.target_id, None)
+        if cached is not None:
+            (bx, by), path = cached
+            x, y = self._position()
+            end = path.points_xy[-1] if len(path.points_xy) else None
+            if (
+                path.status is PlanStatus.OK
+                and math.hypot(x - bx, y - by) < REUSE_BID_PATH_M
+                and end is not None
+                and math.hypot(end[0] - command.x_m, end[1] - command.y_m) < 1e-6
+            ):
+                return path
+        return self._plan((command.x_m, command.y_m))
+
+    # -- guidance and control --------------------------------------------------------------
+    def _act(self, reading: Sensors) -> tuple[str, Actuation]:
+        vp = self.scenario.vehicle
+        speed, turn = 0.0, 0.0
+        if self.mode == Mode.GOING and self.tracker is not None:
+            x, y, yaw = self.estimator.pose
+            self.guidance = self.tracker.update(x, y, yaw)
+            speed, turn = self.guidance.speed_mps, self.guidance.turn_rate_radps
+            if self.guidance.arrived:
+                self.mode = Mode.ARRIVED
+                speed, turn = 0.0, 0.0
+        key = self.keys.actuation(self.vehicle_id)
+        header = self.stamper.header(key, reading.header.stamp_ns)
+        if self.mode == Mode.LANDED:
+            self.wheels.reset()
+            duty_left = duty_right = 0.0
+        else:
+            set_left, set_right = body_to_wheels(speed, turn, vp.wheel_radius_m, vp.axle_length_m)
+            dt = self._dt_s
+            duty_left, duty_right = self.wheels.update(
+                set_left, set_right, reading.wheel_left_radps, reading.wheel_right_radps, dt
+            )
+        return key, Actuation(
+            header=header,
+            tick=reading.tick,
+            vehicle_id=self.vehicle_id,
+            duty_left=duty_left,
+            duty_right=duty_right,
+        )
+
+    def _state(self, stamp_ns: int) -> tuple[str, VehicleState]:
+        self.last_state_ns = stamp_ns
+        x, y, yaw = self.estimator.pose
+        covariance = self.estimator.covariance
+        position_std = float(math.sqrt(max(np.linalg.eigvalsh(covariance[:2, :2]))))
+        guidance = self.guidance if self.mode == Mode.GOING else None
+        carrot = guidance.carrot_xy if guidance is not None else (x, y)
+        key = self.keys.state(self.vehicle_id)
+        return key, VehicleState(
+            header=self.stamper.header(key, stamp_ns),
+            vehicle_id=self.vehicle_id,
+            x_m=x,
+            y_m=y,
+            yaw_rad=yaw,
+            speed_mps=guidance.speed_mps if guidance else 0.0,
+            turn_rate_radps=guidance.turn_rate_radps if guidance else 0.0,
+            position_std_m=position_std,
+            carrot_x_m=carrot[0],
+            carrot_y_m=carrot[1],
+            mode=self.mode,
+            task_id=self.task_id,
+            path_remaining_m=guidance.remaining_m if guidance else 0.0,
+            distance_travelled_m=self.distance_travelled_m,
+        )

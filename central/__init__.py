@@ -1,0 +1,1 @@
+"""zenswarm's central process: the fleet registry, allocation, and the operator CLI."""

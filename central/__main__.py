@@ -1,0 +1,5 @@
+import sys
+
+from central.process import main
+
+sys.exit(main())

@@ -1,0 +1,1 @@
+"""Pure allocators: they take costs and return assignments; no transport, no clock."""

@@ -1,0 +1,47 @@
+"""The `swarm` command: one entry point, one subcommand per process or operator action."""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from collections.abc import Sequence
+
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "up": ("sim.launcher", "run a scenario: router, sim, central and one agent per vehicle"),
+    "status": ("central.status", "show the vehicles and targets of a running swarm"),
+    "router": ("central.router", "run the embedded Zenoh router"),
+    "sim": ("sim.process", "run the simulator of a scenario"),
+    "central": ("central.process", "run central (registry, allocation, status service)"),
+    "agent": ("agent.process", "run the onboard agent of one vehicle"),
+}
+
+
+def usage() -> str:
+    lines = [
+        "usage: swarm COMMAND [options]   (swarm COMMAND --help for its options)",
+        "",
+        "zenswarm: a swarm of vehicles that find and reach targets on their own,",
+        "every vehicle an agent process, all over Zenoh.",
+        "",
+        "commands:",
+    ]
+    lines += [f"  {name:<9} {help_text}" for name, (_, help_text) in SUBCOMMANDS.items()]
+    lines += ["", "start here:  swarm up            (the default scenario, 4 robots, 3 targets)"]
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = list(sys.argv[1:] if argv is None else argv)
+    if not args or args[0] in ("-h", "--help", "help"):
+        print(usage())
+        return 0
+    name, rest = args[0], args[1:]
+    if name not in SUBCOMMANDS:
+        print(f"swarm: unknown command {name!r}\n\n{usage()}", file=sys.stderr)
+        return 2
+    module = importlib.import_module(SUBCOMMANDS[name][0])
+    return int(module.main(rest))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,27 @@
+"""Central's parameters: the `[central]` section of a scenario."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import msgspec
+
+from messages.scenario import Scenario, convert_section
+
+Positive = Annotated[float, msgspec.Meta(gt=0)]
+
+
+class CentralConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """bid_deadline_s: wall time a bidding round waits for the free units' bids.
+    command_retry_s: wall time after which an unacknowledged command is sent again.
+    same_target_m: two target sightings closer than this with the same id are one target.
+    """
+
+    bid_deadline_s: Positive = 2.0
+    command_retry_s: Positive = 1.0
+    same_target_m: Positive = 0.5
+
+
+def central_config(scenario: Scenario, text: str = "", source: str = "<scenario>") -> CentralConfig:
+    """Decode the scenario's [central] section; errors name the field."""
+    return convert_section(scenario.central, CentralConfig, text, source, "central")

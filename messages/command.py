@@ -1,0 +1,43 @@
+"""Commands to one vehicle, from central or the operator: a tagged union on the field "cmd"."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import msgspec
+
+from messages.header import Header
+
+
+class _CommandBase(msgspec.Struct, frozen=True, kw_only=True, tag_field="cmd"):
+    """Fields common to every command.
+
+    command_id: unique per issuer; the agent reports the last one it applied in its state.
+    """
+
+    header: Header
+    vehicle_id: int
+    command_id: int
+
+
+class GoTo(_CommandBase, frozen=True, kw_only=True, tag="goto"):
+    """Plan a path to (x_m, y_m) in the world frame and follow it; the task is target_id.
+
+    arrive_at_ns: when set (> 0), the time to arrive (timed carrot); 0 means as fast as allowed.
+    """
+
+    target_id: str
+    x_m: float
+    y_m: float
+    arrive_at_ns: Annotated[int, msgspec.Meta(ge=0)] = 0
+
+
+class Hold(_CommandBase, frozen=True, kw_only=True, tag="hold"):
+    """Stop where you are and keep the task (resume with a new GoTo)."""
+
+
+class Land(_CommandBase, frozen=True, kw_only=True, tag="land"):
+    """Drop the task, stop and switch the actuators off (ground robots: stop safely)."""
+
+
+Command = GoTo | Hold | Land

@@ -1,0 +1,22 @@
+"""Per-process diagnostics: what each process received and rejected, served by a queryable."""
+
+from __future__ import annotations
+
+import msgspec
+
+from messages.header import Header
+
+
+class Diagnostics(msgspec.Struct, frozen=True, kw_only=True):
+    """Counters of one process.
+
+    received: key expression -> samples decoded and accepted.
+    rejected: key expression -> samples dropped (undecodable, wrong type, wrong schema version).
+    """
+
+    header: Header
+    role: str
+    process_id: str
+    pid: int
+    received: dict[str, int]
+    rejected: dict[str, int]

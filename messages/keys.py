@@ -1,0 +1,122 @@
+"""Every key expression of zenswarm, in one table used by every process.
+
+A fleet name separates swarms that share a router: everything lives under `zs/{fleet}/`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+ROLES = ("router", "sim", "central", "agent", "cli")
+
+
+@dataclass(frozen=True)
+class Keys:
+    """The key expressions of one fleet. Wildcard patterns end in `_all`."""
+
+    fleet: str
+
+    def __post_init__(self) -> None:
+        if (
+            not self.fleet
+            or any(c in self.fleet for c in "/*$?#")
+            or self.fleet.strip() != self.fleet
+        ):
+            raise ValueError(
+                f"fleet name {self.fleet!r} must be non-empty, without / * $ ? # or spaces"
+            )
+
+    @property
+    def root(self) -> str:
+        return f"zs/{self.fleet}"
+
+    # sim -> all
+    @property
+    def clock(self) -> str:
+        return f"{self.root}/clock"
+
+    @property
+    def camera(self) -> str:
+        return f"{self.root}/camera/fixes"
+
+    @property
+    def truth(self) -> str:
+        return f"{self.root}/sim/truth"
+
+    @property
+    def scenario(self) -> str:
+        """Queryable of the sim: the scenario's TOML text, for processes started without a file."""
+        return f"{self.root}/sim/scenario"
+
+    # sim <-> agent
+    def sensors(self, vehicle_id: int) -> str:
+        return f"{self.root}/sim/{vehicle_id}/sensors"
+
+    def actuation(self, vehicle_id: int) -> str:
+        return f"{self.root}/sim/{vehicle_id}/actuation"
+
+    @property
+    def actuation_all(self) -> str:
+        return f"{self.root}/sim/*/actuation"
+
+    # agent -> all
+    def state(self, vehicle_id: int) -> str:
+        return f"{self.root}/vehicle/{vehicle_id}/state"
+
+    @property
+    def state_all(self) -> str:
+        return f"{self.root}/vehicle/*/state"
+
+    def health(self, vehicle_id: int) -> str:
+        return f"{self.root}/vehicle/{vehicle_id}/health"
+
+    @property
+    def health_all(self) -> str:
+        return f"{self.root}/vehicle/*/health"
+
+    def bid(self, vehicle_id: int) -> str:
+        return f"{self.root}/vehicle/{vehicle_id}/bid"
+
+    @property
+    def bid_all(self) -> str:
+        return f"{self.root}/vehicle/*/bid"
+
+    # central, operator -> agent
+    def command(self, vehicle_id: int) -> str:
+        return f"{self.root}/vehicle/{vehicle_id}/command"
+
+    # central -> all
+    @property
+    def bid_request(self) -> str:
+        return f"{self.root}/central/bid_request"
+
+    @property
+    def assignment(self) -> str:
+        return f"{self.root}/central/assignment"
+
+    @property
+    def central_status(self) -> str:
+        """Queryable of central: a CentralStatus."""
+        return f"{self.root}/central/status"
+
+    # presence and diagnostics
+    def alive(self, role: str, process_id: str | int) -> str:
+        if role not in ROLES:
+            raise ValueError(f"unknown role {role!r}; one of {ROLES}")
+        return f"{self.root}/alive/{role}/{process_id}"
+
+    def alive_all(self, role: str = "*") -> str:
+        return f"{self.root}/alive/{role}/*"
+
+    def diag(self, role: str, process_id: str | int) -> str:
+        """Queryable of every process: its Diagnostics."""
+        return f"{self.root}/diag/{role}/{process_id}"
+
+    @property
+    def diag_all(self) -> str:
+        return f"{self.root}/diag/**"
+
+
+def id_from_key(key: str, position: int) -> str:
+    """The chunk at `position` of a key expression (negative counts from the end)."""
+    return key.split("/")[position]

@@ -1,0 +1,212 @@
+"""The scenario file: the world, the vehicles, the targets and what counts as success.
+
+A scenario is TOML, decoded by msgspec into `Scenario`. Each process's own parameters live in
+its section (`[sim]`, `[agent]`, `[central]`) and are decoded by that process's config module,
+so that a typo is reported with the section and field it is in.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import tomllib
+import typing
+from pathlib import Path
+from typing import Annotated, Any, TypeVar
+
+import msgspec
+
+PositiveFloat = Annotated[float, msgspec.Meta(gt=0)]
+NonNegativeFloat = Annotated[float, msgspec.Meta(ge=0)]
+T = TypeVar("T")
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be used: the message names the file, the field and the line."""
+
+
+class Box(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """An axis-aligned rectangular obstacle in the world frame (m).
+
+    known: False for an obstacle absent from the vehicles' maps, seen only by their range sensors.
+    """
+
+    xmin_m: float
+    ymin_m: float
+    xmax_m: float
+    ymax_m: float
+    known: bool = True
+
+    def __post_init__(self) -> None:
+        if self.xmax_m <= self.xmin_m or self.ymax_m <= self.ymin_m:
+            raise ValueError("a box needs xmax_m > xmin_m and ymax_m > ymin_m")
+
+
+class MapSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """The world: a rectangle [0, width_m] x [0, height_m] with obstacles; cell_m for grids."""
+
+    width_m: PositiveFloat
+    height_m: PositiveFloat
+    cell_m: PositiveFloat = 0.1
+    obstacles: tuple[Box, ...] = ()
+
+
+class VehicleParams(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """Nominal differential-drive parameters (paper eq. 1-2), shared by the sim and the agents."""
+
+    wheel_radius_m: PositiveFloat = 0.03
+    axle_length_m: PositiveFloat = 0.15
+    max_wheel_speed_radps: PositiveFloat = 15.0
+    motor_time_constant_s: PositiveFloat = 0.05
+    body_radius_m: PositiveFloat = 0.09
+
+
+class VehicleSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """One vehicle: its id (>= 1) and start pose in the world frame."""
+
+    id: Annotated[int, msgspec.Meta(ge=1, le=9999)]
+    x_m: float
+    y_m: float
+    yaw_rad: float = 0.0
+
+
+class TargetSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """A fixed target that appears at appear_at_s (sim time) at (x_m, y_m)."""
+
+    id: Annotated[str, msgspec.Meta(pattern=r"^[A-Za-z0-9_.-]{1,32}$")]
+    x_m: float
+    y_m: float
+    appear_at_s: NonNegativeFloat = 0.0
+
+
+class SuccessSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """The run succeeds when every target is reached within reach_radius_m (true distance)
+    by the unit assigned to it, before time_limit_s of sim time."""
+
+    reach_radius_m: PositiveFloat = 0.2
+    time_limit_s: PositiveFloat = 120.0
+
+
+class Scenario(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    name: str
+    map: MapSpec
+    vehicles: tuple[VehicleSpec, ...]
+    targets: tuple[TargetSpec, ...] = ()
+    description: str = ""
+    seed: int = 0
+    vehicle: VehicleParams = VehicleParams()
+    success: SuccessSpec = SuccessSpec()
+    sim: dict[str, Any] = {}
+    agent: dict[str, Any] = {}
+    central: dict[str, Any] = {}
+
+    def __post_init__(self) -> None:
+        ids = [v.id for v in self.vehicles]
+        if len(set(ids)) != len(ids):
+            raise ValueError(f"vehicle ids must be unique, got {ids}")
+        names = [t.id for t in self.targets]
+        if len(set(names)) != len(names):
+            raise ValueError(f"target ids must be unique, got {names}")
+        if not self.vehicles:
+            raise ValueError("a scenario needs at least one vehicle")
+
+
+def find_vehicle(scenario: Scenario, vehicle_id: int) -> VehicleSpec:
+    """The scenario's vehicle `vehicle_id`, or a ScenarioError naming the ids that exist."""
+    for spec in scenario.vehicles:
+        if spec.id == vehicle_id:
+            return spec
+    known = ", ".join(str(v.id) for v in scenario.vehicles)
+    raise ScenarioError(f"scenario {scenario.name!r} has no vehicle {vehicle_id} (it has {known})")
+
+
+def load_scenario_text(text: str, source: str = "<scenario>") -> Scenario:
+    """Decode a scenario from TOML text; errors name the source, the field and the line."""
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ScenarioError(f"{source}: not valid TOML: {err}") from None
+    return convert_section(raw, Scenario, text, source, "")
+
+
+def load_scenario(path: str | Path) -> tuple[Scenario, str]:
+    """Read and decode a scenario file; returns the scenario and its text (to hand to others)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as err:
+        raise ScenarioError(f"cannot read scenario {path}: {err.strerror}") from None
+    return load_scenario_text(text, str(path)), text
+
+
+def convert_section(raw: Any, kind: type[T], text: str, source: str, section: str) -> T:
+    """msgspec-convert `raw` (a TOML table) into `kind`, with errors that name field and line."""
+    try:
+        unknown_path = _unknown_dataclass_field(raw, kind, "")
+        if unknown_path:
+            field_name = unknown_path.rsplit(".", 1)[-1]
+            at = unknown_path.rsplit(".", 1)[0]
+            raise msgspec.ValidationError(
+                f"Object contains unknown field `{field_name}`" + (f" - at `${at}`" if at else "")
+            )
+        return msgspec.convert(raw, kind)
+    except msgspec.ValidationError as err:
+        message = str(err)
+        match = re.search(r" - at `\$(.*)`$", message)
+        path = (section + (match.group(1) if match else "")).lstrip(".")
+        unknown = re.search(r"unknown field `([^`]+)`", message)
+        if unknown:
+            path = f"{path}.{unknown.group(1)}".lstrip(".")
+        line = _line_of(text, path)
+        where = f"field `{path}`" if path else "top level"
+        at_line = f" (line {line})" if line else ""
+        reason = message.split(" - at `")[0]
+        raise ScenarioError(f"{source}: {where}{at_line}: {reason}") from None
+
+
+def _unknown_dataclass_field(raw: Any, kind: Any, path: str) -> str | None:
+    """The path of a key that a dataclass inside `kind` does not have (msgspec ignores those)."""
+    if not isinstance(raw, dict):
+        return None
+    if dataclasses.is_dataclass(kind):
+        hints = typing.get_type_hints(kind)
+        names = [f.name for f in dataclasses.fields(kind)]
+    elif isinstance(kind, type) and issubclass(kind, msgspec.Struct):
+        hints = typing.get_type_hints(kind)
+        names = [f.name for f in msgspec.structs.fields(kind)]
+    else:
+        return None
+    for key, value in raw.items():
+        if key not in names:
+            return f"{path}.{key}" if dataclasses.is_dataclass(kind) else None
+        found = _unknown_dataclass_field(value, hints.get(key), f"{path}.{key}")
+        if found:
+            return found
+    return None
+
+
+def _line_of(text: str, path: str) -> int | None:
+    """Best-effort line number (1-based) of a dotted field path like `vehicles[1].x_m`."""
+    lines = text.splitlines()
+    position = 0
+    found: int | None = None
+    for token in re.findall(r"[^.\[\]]+|\[\d+\]", path):
+        if token.startswith("["):
+            continue
+        index_match = re.search(re.escape(token) + r"\[(\d+)\]", path)
+        if index_match and f"[[{token}]]" in text:
+            wanted = int(index_match.group(1))
+            seen = -1
+            for number in range(position, len(lines)):
+                if lines[number].strip().startswith(f"[[{token}]]"):
+                    seen += 1
+                    if seen == wanted:
+                        position, found = number, number + 1
+                        break
+            continue
+        pattern = re.compile(rf"^\s*(\[+\s*)?([\w.]*\.)?{re.escape(token)}\s*(=|\]|\.)")
+        for number in range(position, len(lines)):
+            if pattern.search(lines[number]):
+                position, found = number, number + 1
+                break
+    return found

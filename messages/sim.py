@@ -1,0 +1,113 @@
+"""Messages between the simulator (the world) and the vehicles' agents.
+
+Frames: the world frame is ENU-like and planar for ground robots: x east (m), y north (m), yaw
+counter-clockwise from +x (rad).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import msgspec
+
+from messages.header import Header
+
+
+class Clock(msgspec.Struct, frozen=True, kw_only=True):
+    """The simulation clock, published by the sim at every tick.
+
+    tick: index of the tick; sim_time_ns = tick * dt_ns.
+    lockstep: True when tick k+1 waits for every live agent's Actuation of tick k.
+    """
+
+    header: Header
+    tick: int
+    sim_time_ns: int
+    dt_ns: int
+    lockstep: bool
+
+
+class Sensors(msgspec.Struct, frozen=True, kw_only=True):
+    """What one vehicle's own sensors measured over the tick that ended at header.stamp_ns.
+
+    wheel_*_radps: wheel encoder speeds (rad/s), averaged over the last tick, with noise.
+    range_hits_xy: world points (m) of obstacles seen by the range sensor this tick (unknown ones
+        included; known ones too: the agent adds what it lacks).
+    range_radius_m: the range sensor's reach; 0 when the vehicle has none.
+    """
+
+    header: Header
+    tick: int
+    vehicle_id: int
+    wheel_left_radps: float
+    wheel_right_radps: float
+    range_hits_xy: tuple[tuple[float, float], ...] = ()
+    range_radius_m: float = 0.0
+
+
+class Actuation(msgspec.Struct, frozen=True, kw_only=True):
+    """Motor commands for one vehicle, answering tick `tick` (this is also the lockstep ack).
+
+    duty_*: motor duty cycle in [-1, 1]; the wheel's speed tends to duty * max wheel speed.
+    """
+
+    header: Header
+    tick: int
+    vehicle_id: int
+    duty_left: float
+    duty_right: float
+
+
+class Fix(msgspec.Struct, frozen=True, kw_only=True):
+    """One object seen by the overhead camera: a position in the world frame (m)."""
+
+    object_kind: Literal["vehicle", "target"]
+    object_id: str
+    x_m: float
+    y_m: float
+
+
+class CameraFrame(msgspec.Struct, frozen=True, kw_only=True):
+    """One overhead camera frame: every visible vehicle and target, with noise and dropouts.
+
+    capture_ns: when the image was taken (sim time); header.stamp_ns is when it was sent.
+    """
+
+    header: Header
+    capture_ns: int
+    fixes: tuple[Fix, ...]
+    position_std_m: float
+
+
+class TruePose(msgspec.Struct, frozen=True, kw_only=True):
+    """A vehicle's true pose (ground truth; agents never read it)."""
+
+    vehicle_id: int
+    x_m: float
+    y_m: float
+    yaw_rad: float
+
+
+class TrueTarget(msgspec.Struct, frozen=True, kw_only=True):
+    """A target's true position and whether it has appeared yet."""
+
+    target_id: str
+    x_m: float
+    y_m: float
+    appeared: bool
+
+
+class Truth(msgspec.Struct, frozen=True, kw_only=True):
+    """Ground truth of the world at one tick: for tests, the live view, summaries and recordings.
+
+    late_ticks: lockstep ticks that started after the timeout instead of on every agent's answer.
+    collisions: times a vehicle's body started overlapping an obstacle or the map's edge.
+    """
+
+    header: Header
+    tick: int
+    sim_time_ns: int
+    vehicles: tuple[TruePose, ...]
+    targets: tuple[TrueTarget, ...]
+    late_ticks: int = 0
+    collisions: int = 0

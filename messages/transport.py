@@ -1,0 +1,285 @@
+"""The Zenoh transport shell shared by every process: sessions, publishing, decoding, presence.
+
+This is the only place (with the process entry points) that imports zenoh. Callbacks run on
+Zenoh's threads: they decode, count, and put the message in the process's inbox; the process
+loop does the work.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import queue
+import signal
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import msgspec
+import zenoh
+
+from messages.codec import Decoder, Rejections, encode
+from messages.diag import Diagnostics
+from messages.header import Header
+from messages.keys import Keys
+from messages.scenario import Scenario, ScenarioError, load_scenario, load_scenario_text
+
+_LOG = logging.getLogger("zenswarm.transport")
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+DEFAULT_FLEET = "default"
+RECONNECT = {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 1.5}
+
+
+def add_connection_args(parser: argparse.ArgumentParser) -> None:
+    """The connection flags every process shares."""
+    group = parser.add_argument_group("connection")
+    group.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        help=f"Zenoh router endpoint to connect to (repeatable; default {DEFAULT_ENDPOINT})",
+    )
+    group.add_argument(
+        "--fleet",
+        default=os.environ.get("ZENSWARM_FLEET", DEFAULT_FLEET),
+        help="fleet name: swarms on one router with different fleets never mix "
+        "(default: $ZENSWARM_FLEET or 'default')",
+    )
+    group.add_argument(
+        "--config",
+        metavar="FILE.json5",
+        help="a Zenoh configuration file (TLS, access control...); flags given here override it",
+    )
+    group.add_argument(
+        "--connect-timeout-s",
+        type=float,
+        default=10.0,
+        help="how long to wait for the router at start (default 10 s)",
+    )
+
+
+def client_config(
+    endpoints: list[str] | None,
+    config_file: str | None = None,
+    connect_timeout_s: float = 10.0,
+) -> zenoh.Config:
+    """A Zenoh client configuration: connects to the router, multicast scouting off."""
+    config = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
+    config.insert_json5("mode", json.dumps("client"))
+    config.insert_json5("connect/endpoints", json.dumps(endpoints or [DEFAULT_ENDPOINT]))
+    config.insert_json5("connect/timeout_ms", json.dumps(int(connect_timeout_s * 1000)))
+    config.insert_json5("connect/retry", json.dumps(RECONNECT))
+    config.insert_json5("scouting/multicast/enabled", "false")
+    return config
+
+
+def router_config(listen: list[str], config_file: str | None = None) -> zenoh.Config:
+    """A Zenoh router configuration listening on `listen`, multicast scouting off."""
+    config = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
+    config.insert_json5("mode", json.dumps("router"))
+    config.insert_json5("listen/endpoints", json.dumps(listen))
+    config.insert_json5("scouting/multicast/enabled", "false")
+    return config
+
+
+def open_client(args: argparse.Namespace) -> zenoh.Session:
+    """Open a client session from the shared connection flags; raises with a clear message."""
+    config = client_config(args.connect, args.config, args.connect_timeout_s)
+    try:
+        return zenoh.open(config)
+    except zenoh.ZError as err:
+        endpoints = ", ".join(args.connect or [DEFAULT_ENDPOINT])
+        raise ConnectionError(f"cannot reach a Zenoh router at {endpoints}: {err}") from None
+
+
+@dataclass(frozen=True)
+class Inbound:
+    """One decoded message and the key expression it arrived on."""
+
+    key: str
+    message: Any
+
+
+class Shell:
+    """A process's link to the swarm: publishers, decoding subscribers, presence, diagnostics.
+
+    Every decoded message lands in `inbox` (bounded: when full, the oldest is dropped and counted
+    as an overflow rather than blocking Zenoh's threads).
+    """
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        keys: Keys,
+        role: str,
+        process_id: str | int,
+        inbox_size: int = 10_000,
+    ) -> None:
+        self.session = session
+        self.keys = keys
+        self.role = role
+        self.process_id = str(process_id)
+        self.rejections = Rejections()
+        self.inbox: queue.Queue[Inbound] = queue.Queue(maxsize=inbox_size)
+        self.stop = threading.Event()
+        self.overflows = 0
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._declared: list[Any] = []
+        self._token: zenoh.LivelinessToken | None = None
+        self._declared.append(
+            session.declare_queryable(keys.diag(role, self.process_id), self._reply_diagnostics)
+        )
+
+    def announce(self) -> None:
+        """Declare this process's liveliness token: call it once every subscriber is declared,
+        so that a peer that sees the token can rely on being heard."""
+        if self._token is None:
+            self._token = self.session.liveliness().declare_token(
+                self.keys.alive(self.role, self.process_id)
+            )
+
+    # -- outgoing -----------------------------------------------------------------------------
+    def publish(self, key: str, message: Any, express: bool = False) -> None:
+        """Encode and publish `message` on `key` (publishers are declared once per key)."""
+        publisher = self._publishers.get(key)
+        if publisher is None:
+            publisher = self.session.declare_publisher(
+                key, congestion_control=zenoh.CongestionControl.BLOCK, express=express
+            )
+            self._publishers[key] = publisher
+        publisher.put(encode(message))
+
+    # -- incoming -----------------------------------------------------------------------------
+    def subscribe(self, key: str, message_type: Any) -> None:
+        """Decode every sample on `key` as `message_type` and queue it in the inbox."""
+        decoder: Decoder[Any] = Decoder(message_type, self.rejections)
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            if sample.kind != zenoh.SampleKind.PUT:
+                return
+            sample_key = str(sample.key_expr)
+            message = decoder.decode(sample_key, sample.payload.to_bytes())
+            if message is not None:
+                self._enqueue(Inbound(sample_key, message))
+
+        self._declared.append(self.session.declare_subscriber(key, on_sample))
+
+    def watch_alive(self, pattern: str, on_change: Callable[[str, bool], None]) -> None:
+        """Call on_change(key, alive) as liveliness tokens matching `pattern` come and go."""
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            on_change(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
+
+        subscriber = self.session.liveliness().declare_subscriber(pattern, on_sample, history=True)
+        self._declared.append(subscriber)
+
+    def serve(self, key: str, reply: Callable[[], Any]) -> None:
+        """Answer queries on `key` with the msgpack encoding of reply()."""
+
+        def on_query(query: zenoh.Query) -> None:
+            try:
+                query.reply(key, encode(reply()))
+            except Exception as err:  # a bad reply must never kill Zenoh's thread
+                _LOG.exception("query on %s failed", key)
+                query.reply_err(str(err))
+
+        self._declared.append(self.session.declare_queryable(key, on_query))
+
+    def _enqueue(self, item: Inbound) -> None:
+        while True:
+            try:
+                self.inbox.put_nowait(item)
+                return
+            except queue.Full:
+                try:
+                    self.inbox.get_nowait()
+                    self.overflows += 1
+                except queue.Empty:
+                    pass
+
+    def drain(self, first_timeout_s: float | None = None) -> list[Inbound]:
+        """Everything in the inbox; waits up to first_timeout_s for the first item (None: none)."""
+        items: list[Inbound] = []
+        if first_timeout_s is not None:
+            try:
+                items.append(self.inbox.get(timeout=first_timeout_s))
+            except queue.Empty:
+                return items
+        while True:
+            try:
+                items.append(self.inbox.get_nowait())
+            except queue.Empty:
+                return items
+
+    def diagnostics(self, stamp_ns: int = 0) -> Diagnostics:
+        received, rejected = self.rejections.snapshot()
+        return Diagnostics(
+            header=Header(stamp_ns=stamp_ns, sender=f"{self.role}/{self.process_id}", seq=0),
+            role=self.role,
+            process_id=self.process_id,
+            pid=os.getpid(),
+            received=received,
+            rejected=rejected,
+        )
+
+    def _reply_diagnostics(self, query: zenoh.Query) -> None:
+        query.reply(self.keys.diag(self.role, self.process_id), encode(self.diagnostics()))
+
+    def close(self) -> None:
+        """Undeclare everything; the caller closes the session."""
+        for entity in self._declared:
+            try:
+                entity.undeclare()
+            except zenoh.ZError:
+                pass
+        if self._token is not None:
+            self._token.undeclare()
+
+
+def install_stop_signals(stop: threading.Event) -> None:
+    """SIGTERM and SIGINT set `stop`; the loop then exits and the session closes."""
+
+    def handler(signum: int, _frame: object) -> None:
+        _LOG.info("signal %d: stopping", signum)
+        stop.set()
+
+    signal.signal(signal.SIGTERM, handler)
+    signal.signal(signal.SIGINT, handler)
+
+
+def query_one(session: zenoh.Session, key: str, message_type: Any, timeout_s: float = 2.0) -> Any:
+    """The first decodable reply to a query on `key`, or None when nobody answers in time."""
+    decoder = msgspec.msgpack.Decoder(message_type)
+    for reply in session.get(key, timeout=timeout_s):
+        if reply.ok is None:
+            continue
+        try:
+            return decoder.decode(reply.ok.payload.to_bytes())
+        except (msgspec.DecodeError, msgspec.ValidationError):
+            continue
+    return None
+
+
+def setup_logging(level: str = "INFO") -> None:
+    logging.basicConfig(
+        level=getattr(logging, level.upper(), logging.INFO),
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+    )
+
+
+def obtain_scenario(
+    session: zenoh.Session, keys: Keys, path: str | None, timeout_s: float
+) -> tuple[Scenario, str, str]:
+    """The scenario from `path`, or else from the sim's queryable: (scenario, text, source)."""
+    if path:
+        scenario, text = load_scenario(path)
+        return scenario, text, path
+    payload = query_one(session, keys.scenario, bytes, timeout_s)
+    if payload is None:
+        raise ScenarioError(f"no scenario file given and no simulator answered on {keys.scenario}")
+    text = payload.decode("utf-8")
+    return load_scenario_text(text, keys.scenario), text, keys.scenario

@@ -1,0 +1,82 @@
+"""Messages that a vehicle's agent publishes about itself."""
+
+from __future__ import annotations
+
+import enum
+
+import msgspec
+
+from messages.header import Header
+
+
+class Mode(enum.Enum):
+    """What the agent is doing."""
+
+    IDLE = "idle"  # no task, standing still
+    GOING = "going"  # following a path to its task's goal
+    ARRIVED = "arrived"  # reached its task's goal, holding there
+    HOLDING = "holding"  # told to hold
+    LANDED = "landed"  # told to land (ground robots: stopped, actuators off)
+    BLOCKED = "blocked"  # has a task but no path to it
+
+
+class HealthLevel(enum.Enum):
+    OK = "ok"
+    DEGRADED = "degraded"
+    CRITICAL = "critical"
+
+
+class VehicleState(msgspec.Struct, frozen=True, kw_only=True):
+    """The agent's estimate of its vehicle, in the world frame, at header.stamp_ns.
+
+    position_std_m: sqrt of the largest eigenvalue of the position covariance.
+    carrot_*: the pure-pursuit carrot (equal to the position when there is none).
+    task_id: the target the vehicle is working on ("" when none).
+    path_remaining_m: path length left to the task's goal (0 when none).
+    """
+
+    header: Header
+    vehicle_id: int
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    speed_mps: float
+    turn_rate_radps: float
+    position_std_m: float
+    carrot_x_m: float
+    carrot_y_m: float
+    mode: Mode
+    task_id: str = ""
+    path_remaining_m: float = 0.0
+    distance_travelled_m: float = 0.0
+
+
+class Health(msgspec.Struct, frozen=True, kw_only=True):
+    """The agent's own diagnosis of its vehicle."""
+
+    header: Header
+    vehicle_id: int
+    level: HealthLevel
+    fault_codes: tuple[str, ...] = ()
+    detail: str = ""
+
+
+class BidCost(msgspec.Struct, frozen=True, kw_only=True):
+    """One cost in a bid: the bidder's own A* path length to a target (m), if reachable."""
+
+    target_id: str
+    reachable: bool
+    path_length_m: float
+
+
+class Bid(msgspec.Struct, frozen=True, kw_only=True):
+    """A vehicle's answer to a BidRequest: its costs, computed onboard.
+
+    available: False when the vehicle is busy or cannot take tasks; costs are then empty.
+    """
+
+    header: Header
+    vehicle_id: int
+    round_id: int
+    available: bool
+    costs: tuple[BidCost, ...] = ()

@@ -1,0 +1,82 @@
+"""A whole swarm in one process: the sim, central and every agent node, no transport.
+
+The same nodes as the multi-process run, wired by message type instead of Zenoh, with central's
+clock driven by sim time. Deterministic for a seed; used by tests and for large swarms.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from agent.config import agent_config
+from agent.node import AgentNode
+from central.config import central_config
+from central.node import CentralNode
+from messages.central import Assignment, BidRequest
+from messages.command import GoTo, Hold, Land
+from messages.keys import Keys
+from messages.scenario import Scenario
+from messages.sim import Actuation, CameraFrame, Sensors, Truth
+from messages.vehicle import Bid, VehicleState
+from sim.config import sim_config
+from sim.monitor import RunMonitor
+from sim.node import SimNode
+
+
+class BatchRun:
+    """Steps every node of a scenario in one loop, delivering each message where Zenoh would."""
+
+    def __init__(self, scenario: Scenario, seed: int | None = None) -> None:
+        keys = Keys("batch")
+        rng = np.random.default_rng(scenario.seed if seed is None else seed)
+        self.sim = SimNode(scenario, sim_config(scenario), keys, rng)
+        self.central = CentralNode(central_config(scenario), keys)
+        config = agent_config(scenario)
+        self.agents = {v.id: AgentNode(v.id, scenario, config, keys) for v in scenario.vehicles}
+        self.monitor = RunMonitor(scenario)
+        self.inboxes: dict[int, list[Any]] = {vid: [] for vid in self.agents}
+        self.actuations: dict[int, Actuation] = {}
+        for vehicle_id in self.agents:
+            self.central.on_alive(vehicle_id, True)
+
+    def step(self) -> None:
+        """One tick: sim outputs, every agent steps, central reacts, physics advances."""
+        self._deliver(self.sim.outputs())
+        for vehicle_id, agent in self.agents.items():
+            inbox, self.inboxes[vehicle_id] = self.inboxes[vehicle_id], []
+            self._deliver(agent.step(inbox))
+        self._deliver(self.central.tick(self.sim.time_s))
+        self.sim.advance(self.actuations)
+        self.actuations = {}
+
+    def run(self, time_limit_s: float | None = None) -> RunMonitor:
+        """Step until every target is reached or the time limit (sim time) passes."""
+        limit = self.sim.scenario.success.time_limit_s if time_limit_s is None else time_limit_s
+        while self.sim.time_s < limit and not self.monitor.success:
+            self.step()
+        return self.monitor
+
+    def _deliver(self, out: list[tuple[str, Any]]) -> None:
+        now_s = self.sim.time_s
+        for _key, message in out:
+            match message:
+                case Sensors():
+                    self.inboxes[message.vehicle_id].append(message)
+                case CameraFrame() | BidRequest():
+                    for inbox in self.inboxes.values():
+                        inbox.append(message)
+                    if isinstance(message, CameraFrame):
+                        self._deliver(self.central.handle(now_s, message))
+                case GoTo() | Hold() | Land():
+                    self.inboxes[message.vehicle_id].append(message)
+                case Actuation():
+                    self.actuations[message.vehicle_id] = message
+                case VehicleState():
+                    self.monitor.feed(message)
+                    self._deliver(self.central.handle(now_s, message))
+                case Bid():
+                    self._deliver(self.central.handle(now_s, message))
+                case Truth() | Assignment():
+                    self.monitor.feed(message)

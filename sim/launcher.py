@@ -1,0 +1,313 @@
+"""`swarm up`: run a scenario as separate processes over a real Zenoh router, watch, summarise.
+
+Starts the router, the sim, central and one agent per vehicle as child OS processes (each
+with its log in the run folder), shows live progress, stops when the scenario succeeds or its
+time limit passes, prints a summary and exits 0 on success. Children die with the launcher:
+SIGTERM/SIGINT stop them in order, and PR_SET_PDEATHSIG stops them even if it is killed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+from typing import IO, Any
+
+from agent.config import agent_config
+from central.config import central_config
+from messages.central import Assignment
+from messages.keys import Keys
+from messages.scenario import Scenario, ScenarioError, load_scenario
+from messages.sim import Truth
+from messages.transport import Shell, client_config
+from messages.vehicle import VehicleState
+from sim.config import sim_config
+from sim.monitor import RunMonitor
+from sim.report import Reporter
+
+DEFAULT_SCENARIO = Path(__file__).parent / "scenarios" / "city_blocks.toml"
+STOP_GRACE_S = 5.0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="swarm up",
+        description="Run a scenario: a Zenoh router, the simulator, central and one agent process "
+        "per vehicle, with live progress and a summary. Exit code 0 when every target is reached.",
+    )
+    parser.add_argument(
+        "scenario",
+        nargs="?",
+        default=str(DEFAULT_SCENARIO),
+        help="scenario TOML file (default: the city-blocks demo)",
+    )
+    parser.add_argument(
+        "--vehicles", type=int, metavar="N", help="use only the first N vehicles of the scenario"
+    )
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument(
+        "--lockstep",
+        dest="lockstep",
+        action="store_true",
+        default=True,
+        help="sim waits for every agent each tick: reproducible, faster than real time (default)",
+    )
+    mode.add_argument(
+        "--realtime", dest="lockstep", action="store_false", help="sim steps at wall-clock pace"
+    )
+    parser.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
+    parser.add_argument("--port", type=int, help="router port on 127.0.0.1 (default: a free one)")
+    parser.add_argument("--fleet", help="fleet name (default: one of its own per run)")
+    parser.add_argument(
+        "--runs-dir", type=Path, default=Path("runs"), help="where run folders go (default ./runs)"
+    )
+    parser.add_argument(
+        "--wall-timeout-s",
+        type=float,
+        help="give up after this much wall time (default: from the time limit)",
+    )
+    parser.add_argument("--quiet", action="store_true", help="no live progress, summary only")
+    return parser
+
+
+def validate(path: str, vehicles: int | None) -> tuple[Scenario, str]:
+    """Load the scenario and every process's section, so that errors show before anything starts."""
+    scenario, text = load_scenario(path)
+    sim_config(scenario, text, path)
+    agent_config(scenario, text, path)
+    central_config(scenario, text, path)
+    if vehicles is not None:
+        if not 1 <= vehicles <= len(scenario.vehicles):
+            raise ScenarioError(
+                f"--vehicles {vehicles}: the scenario has {len(scenario.vehicles)} vehicles"
+            )
+    return scenario, text
+
+
+def trimmed(scenario: Scenario, text: str, vehicles: int | None) -> tuple[Scenario, str]:
+    """The scenario with only its first `vehicles` vehicles, as a struct and as TOML text."""
+    if vehicles is None or vehicles == len(scenario.vehicles):
+        return scenario, text
+    import msgspec
+
+    smaller = msgspec.structs.replace(scenario, vehicles=scenario.vehicles[:vehicles])
+    return smaller, msgspec.toml.encode(smaller).decode()
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+def _die_with_parent() -> None:
+    """In the child, before exec: get SIGTERM when the launcher dies, however it dies."""
+    libc = ctypes.CDLL("libc.so.6", use_errno=True)
+    pr_set_pdeathsig = 1
+    libc.prctl(pr_set_pdeathsig, signal.SIGTERM)
+
+
+@dataclass
+class Child:
+    name: str
+    process: subprocess.Popen[bytes]
+    log: IO[bytes]
+
+
+class Fleet:
+    """The child processes of one run, started in order and stopped in reverse."""
+
+    def __init__(self, run_dir: Path) -> None:
+        self.run_dir = run_dir
+        self.children: list[Child] = []
+
+    def start(self, name: str, module: str, args: list[str]) -> Child:
+        log = open(self.run_dir / f"{name}.log", "wb")  # noqa: SIM115 - closed in stop()
+        process = subprocess.Popen(
+            [sys.executable, "-m", module, *args],
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            preexec_fn=_die_with_parent,
+            env=os.environ | {"PYTHONUNBUFFERED": "1"},
+        )
+        child = Child(name, process, log)
+        self.children.append(child)
+        return child
+
+    def dead(self) -> list[Child]:
+        return [c for c in self.children if c.process.poll() is not None]
+
+    def stop(self) -> None:
+        """SIGTERM every child but the router, then the router; SIGKILL what outlives its grace."""
+        others = [c for c in self.children if c.name != "router"]
+        routers = [c for c in self.children if c.name == "router"]
+        for group in (others, routers):
+            for child in group:
+                if child.process.poll() is None:
+                    child.process.send_signal(signal.SIGTERM)
+            deadline = time.monotonic() + STOP_GRACE_S
+            for child in group:
+                _wait(child.process, deadline)
+                if child.process.poll() is None:
+                    child.process.kill()
+                    child.process.wait()
+                child.log.close()
+
+
+def _wait(process: subprocess.Popen[bytes], deadline: float) -> None:
+    try:
+        process.wait(timeout=max(0.0, deadline - time.monotonic()))
+    except subprocess.TimeoutExpired:
+        pass
+
+
+def wait_for_port(port: int, timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=0.2):
+                return True
+        except OSError:
+            time.sleep(0.05)
+    return False
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        scenario, text = validate(args.scenario, args.vehicles)
+    except ScenarioError as err:
+        print(f"swarm up: {err}", file=sys.stderr)
+        return 2
+    scenario, text = trimmed(scenario, text, args.vehicles)
+    fleet_name = args.fleet or f"run{os.getpid()}"
+    port = args.port or free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    run_dir = args.runs_dir / f"{stamp}-{fleet_name}"
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "scenario.toml").write_text(text)
+    (run_dir / "connection.json").write_text(
+        json.dumps({"endpoint": endpoint, "fleet": fleet_name, "launcher_pid": os.getpid()})
+    )
+    _point_latest(args.runs_dir, run_dir)
+    stop = threading.Event()
+
+    def on_signal(signum: int, _frame: object) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    reporter = Reporter(scenario, run_dir, endpoint, fleet_name, quiet=args.quiet)
+    fleet = Fleet(run_dir)
+    try:
+        outcome = _run(args, scenario, run_dir, endpoint, fleet_name, port, fleet, stop, reporter)
+    finally:
+        fleet.stop()
+    return outcome
+
+
+def _run(
+    args: argparse.Namespace,
+    scenario: Scenario,
+    run_dir: Path,
+    endpoint: str,
+    fleet_name: str,
+    port: int,
+    fleet: Fleet,
+    stop: threading.Event,
+    reporter: Reporter,
+) -> int:
+    import zenoh
+
+    common = ["--connect", endpoint, "--fleet", fleet_name]
+    scenario_file = str(run_dir / "scenario.toml")
+    fleet.start("router", "central.router", ["--listen", endpoint, "--fleet", fleet_name])
+    if not wait_for_port(port, 10.0):
+        reporter.fail(f"the router did not start on {endpoint}; see {run_dir}/router.log")
+        return 1
+    monitor = RunMonitor(scenario)
+    with zenoh.open(client_config([endpoint])) as session:
+        keys = Keys(fleet_name)
+        shell = Shell(session, keys, "cli", f"up{os.getpid()}")
+        shell.subscribe(keys.truth, Truth)
+        shell.subscribe(keys.state_all, VehicleState)
+        shell.subscribe(keys.assignment, Assignment)
+        mode = ["--lockstep"] if args.lockstep else ["--realtime"]
+        seed = [] if args.seed is None else ["--seed", str(args.seed)]
+        fleet.start("sim", "sim", [scenario_file, *mode, *seed, *common])
+        fleet.start("central", "central", ["--scenario", scenario_file, *common])
+        for vehicle in scenario.vehicles:
+            fleet.start(
+                f"agent{vehicle.id}",
+                "agent",
+                ["--id", str(vehicle.id), "--scenario", scenario_file, *common],
+            )
+        wall_limit = args.wall_timeout_s or scenario.success.time_limit_s + 60.0
+        outcome = _watch(shell, monitor, fleet, stop, reporter, wall_limit)
+        shell.close()
+    summary = monitor.summary() | {"outcome": outcome, "run_dir": str(run_dir)}
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=_jsonable))
+    reporter.summary(monitor, outcome)
+    return 0 if outcome == "success" else 1
+
+
+def _watch(
+    shell: Shell,
+    monitor: RunMonitor,
+    fleet: Fleet,
+    stop: threading.Event,
+    reporter: Reporter,
+    wall_limit_s: float,
+) -> str:
+    started = time.monotonic()
+    with reporter.live() as live:
+        while True:
+            for item in shell.drain(first_timeout_s=0.1):
+                monitor.feed(item.message)
+            live.update(monitor)
+            if monitor.success:
+                return "success"
+            if stop.is_set():
+                return "interrupted"
+            if monitor.timed_out:
+                return "time limit"
+            if time.monotonic() - started > wall_limit_s:
+                return "wall timeout"
+            dead = fleet.dead()
+            if dead:
+                names = ", ".join(c.name for c in dead)
+                reporter.fail(f"process(es) {names} exited; see their logs")
+                return "process exited"
+
+
+def _point_latest(runs_dir: Path, run_dir: Path) -> None:
+    latest = runs_dir / "latest"
+    try:
+        if latest.is_symlink() or latest.exists():
+            latest.unlink()
+        latest.symlink_to(run_dir.name)
+    except OSError:
+        pass
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, float):
+        return None
+    return str(value)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

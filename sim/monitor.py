@@ -1,0 +1,173 @@
+"""What `swarm up` watches: progress, the success condition, and the run's summary.
+
+Fed with Truth, VehicleState and Assignment messages; judges with ground truth: a target is
+reached when the unit assigned to it says it has arrived and is truly within reach_radius_m.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from messages.central import Assignment
+from messages.scenario import Scenario
+from messages.sim import Truth
+from messages.vehicle import Mode, VehicleState
+
+NS = 1e9
+
+
+@dataclass
+class TargetProgress:
+    target_id: str
+    x_m: float
+    y_m: float
+    appeared_s: float | None = None
+    truth_at_appearance: dict[int, tuple[float, float]] = field(default_factory=dict)
+    busy_at_appearance: list[int] = field(default_factory=list)
+    vehicle_id: int = 0
+    bids_m: dict[int, float | None] = field(default_factory=dict)
+    free_vehicles: list[int] = field(default_factory=list)
+    reached_s: float | None = None
+    reach_error_m: float | None = None
+    path_length_m: float | None = None
+    distance_at_assignment_m: float = 0.0
+    travelled_m: float | None = None
+
+
+class RunMonitor:
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.radius_m = scenario.success.reach_radius_m
+        self.targets = {t.id: TargetProgress(t.id, t.x_m, t.y_m) for t in scenario.targets}
+        self.truth: Truth | None = None
+        self.states: dict[int, VehicleState] = {}
+        self.travelled_m: dict[int, float] = {v.id: 0.0 for v in scenario.vehicles}
+        self.events: list[str] = []
+
+    @property
+    def sim_time_s(self) -> float:
+        return self.truth.sim_time_ns / NS if self.truth else 0.0
+
+    def feed(self, message: Any) -> None:
+        if isinstance(message, Truth):
+            self._on_truth(message)
+        elif isinstance(message, VehicleState):
+            self._on_state(message)
+        elif isinstance(message, Assignment):
+            self._on_assignment(message)
+
+    def _on_truth(self, truth: Truth) -> None:
+        if self.truth is not None and truth.tick <= self.truth.tick:
+            return
+        previous = {p.vehicle_id: p for p in self.truth.vehicles} if self.truth else {}
+        for pose in truth.vehicles:
+            before = previous.get(pose.vehicle_id)
+            if before is not None:
+                self.travelled_m[pose.vehicle_id] = self.travelled_m.get(pose.vehicle_id, 0.0) + (
+                    math.hypot(pose.x_m - before.x_m, pose.y_m - before.y_m)
+                )
+        self.truth = truth
+        for target in truth.targets:
+            progress = self.targets.get(target.target_id)
+            if progress is not None and target.appeared and progress.appeared_s is None:
+                progress.appeared_s = truth.sim_time_ns / NS
+                progress.truth_at_appearance = {
+                    p.vehicle_id: (p.x_m, p.y_m) for p in truth.vehicles
+                }
+                progress.busy_at_appearance = sorted(
+                    t.vehicle_id
+                    for t in self.targets.values()
+                    if t.vehicle_id and t.reached_s is None
+                )
+                self.events.append(
+                    f"{progress.appeared_s:6.2f} s  target {target.target_id} appears"
+                )
+
+    def _on_state(self, state: VehicleState) -> None:
+        self.states[state.vehicle_id] = state
+        progress = self.targets.get(state.task_id)
+        if (
+            progress is None
+            or progress.reached_s is not None
+            or state.mode != Mode.ARRIVED
+            or progress.vehicle_id != state.vehicle_id
+            or self.truth is None
+        ):
+            return
+        pose = next((p for p in self.truth.vehicles if p.vehicle_id == state.vehicle_id), None)
+        if pose is None:
+            return
+        progress.reached_s = state.header.stamp_ns / NS
+        progress.reach_error_m = math.hypot(pose.x_m - progress.x_m, pose.y_m - progress.y_m)
+        progress.travelled_m = (
+            self.travelled_m[state.vehicle_id] - progress.distance_at_assignment_m
+        )
+        self.events.append(
+            f"{progress.reached_s:6.2f} s  target {progress.target_id} reached by vehicle "
+            f"{state.vehicle_id} (true error {progress.reach_error_m:.3f} m)"
+        )
+
+    def _on_assignment(self, assignment: Assignment) -> None:
+        progress = self.targets.get(assignment.target_id)
+        if progress is None or not assignment.vehicle_id:
+            return
+        progress.vehicle_id = assignment.vehicle_id
+        progress.free_vehicles = list(assignment.free_vehicles)
+        progress.bids_m = {
+            v: (c.path_length_m if c.reachable else None) for v, c in assignment.bids.items()
+        }
+        progress.path_length_m = progress.bids_m.get(assignment.vehicle_id)
+        progress.distance_at_assignment_m = self.travelled_m.get(assignment.vehicle_id, 0.0)
+        self.events.append(
+            f"{self.sim_time_s:6.2f} s  target {assignment.target_id} -> vehicle "
+            f"{assignment.vehicle_id} (path {progress.path_length_m or 0:.2f} m)"
+        )
+
+    # -- verdict ---------------------------------------------------------------------------
+    def reached(self) -> list[TargetProgress]:
+        return [
+            t
+            for t in self.targets.values()
+            if t.reach_error_m is not None and t.reach_error_m <= self.radius_m
+        ]
+
+    @property
+    def success(self) -> bool:
+        return len(self.reached()) == len(self.targets)
+
+    @property
+    def timed_out(self) -> bool:
+        return self.sim_time_s >= self.scenario.success.time_limit_s
+
+    def summary(self) -> dict[str, Any]:
+        final_errors: dict[int, float | None] = {}
+        truth_poses = {p.vehicle_id: p for p in self.truth.vehicles} if self.truth else {}
+        for vehicle in self.scenario.vehicles:
+            state, pose = self.states.get(vehicle.id), truth_poses.get(vehicle.id)
+            final_errors[vehicle.id] = (
+                math.hypot(state.x_m - pose.x_m, state.y_m - pose.y_m) if state and pose else None
+            )
+        return {
+            "scenario": self.scenario.name,
+            "success": self.success,
+            "sim_time_s": self.sim_time_s,
+            "late_ticks": self.truth.late_ticks if self.truth else 0,
+            "collisions": self.truth.collisions if self.truth else 0,
+            "targets": [
+                vars(t)
+                | {"truth_at_appearance": {str(k): v for k, v in t.truth_at_appearance.items()}}
+                for t in self.targets.values()
+            ],
+            "vehicles": [
+                {
+                    "vehicle_id": v.id,
+                    "travelled_m": self.travelled_m.get(v.id, 0.0),
+                    "final_estimate_error_m": final_errors[v.id],
+                    "mode": self.states[v.id].mode.value if v.id in self.states else None,
+                }
+                for v in self.scenario.vehicles
+            ],
+            "events": self.events,
+        }

@@ -1,0 +1,189 @@
+"""The simulator process: `swarm sim` / `python -m sim`.
+
+Lockstep: tick k+1 starts when every live agent has sent its Actuation for tick k, or after
+lockstep_timeout_s (the tick is counted late). Real time: ticks at wall-clock pace.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import threading
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from messages.keys import Keys, id_from_key
+from messages.scenario import ScenarioError, load_scenario
+from messages.sim import Actuation
+from messages.transport import (
+    Shell,
+    add_connection_args,
+    install_stop_signals,
+    open_client,
+    setup_logging,
+)
+from sim.config import sim_config
+from sim.node import SimNode
+
+_LOG = logging.getLogger("zenswarm.sim")
+
+
+class AlivePeers:
+    """The set of live agent ids and whether central is up, from liveliness tokens."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self.agents: set[int] = set()
+        self.central = False
+
+    def on_change(self, key: str, alive: bool) -> None:
+        role, process_id = id_from_key(key, -2), id_from_key(key, -1)
+        with self._lock:
+            if role == "central":
+                self.central = alive
+            elif role == "agent" and process_id.isdigit():
+                (self.agents.add if alive else self.agents.discard)(int(process_id))
+            _LOG.info("%s %s is %s", role, process_id, "up" if alive else "gone")
+
+    def live_agents(self) -> set[int]:
+        with self._lock:
+            return set(self.agents)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="swarm sim", description="Run the simulated world of a scenario."
+    )
+    parser.add_argument("scenario", help="scenario TOML file")
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument(
+        "--lockstep",
+        dest="lockstep",
+        action="store_true",
+        default=True,
+        help="step as fast as the slowest agent allows (default; reproducible)",
+    )
+    mode.add_argument(
+        "--realtime",
+        dest="lockstep",
+        action="store_false",
+        help="step at wall-clock pace (times realtime_speed)",
+    )
+    parser.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
+    parser.add_argument("--log-level", default="INFO")
+    add_connection_args(parser)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    setup_logging(args.log_level)
+    try:
+        scenario, text = load_scenario(args.scenario)
+        config = sim_config(scenario, text, args.scenario)
+    except ScenarioError as err:
+        print(f"swarm sim: {err}", file=sys.stderr)
+        return 2
+    seed = scenario.seed if args.seed is None else args.seed
+    keys = Keys(args.fleet)
+    node = SimNode(scenario, config, keys, np.random.default_rng(seed), lockstep=args.lockstep)
+    try:
+        session = open_client(args)
+    except ConnectionError as err:
+        print(f"swarm sim: {err}", file=sys.stderr)
+        return 3
+    with session:
+        shell = Shell(session, keys, "sim", 0)
+        install_stop_signals(shell.stop)
+        peers = AlivePeers()
+        shell.watch_alive(keys.alive_all("agent"), peers.on_change)
+        shell.watch_alive(keys.alive_all("central"), peers.on_change)
+        shell.subscribe(keys.actuation_all, Actuation)
+        scenario_bytes = text.encode("utf-8")
+        shell.serve(keys.scenario, lambda: scenario_bytes)
+        shell.announce()
+        try:
+            _wait_for_peers(
+                shell, peers, {v.id for v in scenario.vehicles}, config.startup_timeout_s
+            )
+            _run(shell, node, peers, scenario.success.time_limit_s)
+        finally:
+            shell.close()
+    return 0
+
+
+def _wait_for_peers(shell: Shell, peers: AlivePeers, expected: set[int], timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not shell.stop.is_set() and time.monotonic() < deadline:
+        if expected <= peers.live_agents() and peers.central:
+            _LOG.info("all %d agents and central are up: starting", len(expected))
+            return
+        time.sleep(0.02)
+    missing = sorted(expected - peers.live_agents())
+    _LOG.warning("starting without agents %s (central up: %s)", missing, peers.central)
+
+
+def _run(shell: Shell, node: SimNode, peers: AlivePeers, time_limit_s: float) -> None:
+    dt_wall = node.config.dt_s / node.config.realtime_speed
+    start_wall = time.monotonic()
+    latest: dict[int, Actuation] = {}
+    while not shell.stop.is_set() and node.time_s <= time_limit_s:
+        for key, message in node.outputs():
+            shell.publish(key, message)
+        if node.lockstep:
+            answers, late = _collect_lockstep(shell, node, peers)
+            node.late_ticks += late
+        else:
+            next_tick = start_wall + (node.tick + 1) * dt_wall
+            answers = _collect_until(shell, next_tick)
+        latest.update(answers)
+        node.advance(latest)
+        latest = {} if node.lockstep else latest
+    _LOG.info(
+        "sim stopped at t=%.2f s, %d ticks (%d late)", node.time_s, node.tick, node.late_ticks
+    )
+    shell.stop.wait()
+
+
+def _collect_lockstep(
+    shell: Shell, node: SimNode, peers: AlivePeers
+) -> tuple[dict[int, Actuation], int]:
+    """Actuations for the current tick from every live agent, or what came before the timeout."""
+    deadline = time.monotonic() + node.config.lockstep_timeout_s
+    answers: dict[int, Actuation] = {}
+    while not shell.stop.is_set():
+        live = peers.live_agents() & set(node.vehicles)
+        if not live:  # nobody to wait for: keep wall-clock pace rather than racing ahead
+            shell.stop.wait(node.config.dt_s / node.config.realtime_speed)
+            return answers, 0
+        waiting = live - set(answers)
+        if not waiting:
+            return answers, 0
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            _LOG.warning("tick %d: no answer from agents %s in time", node.tick, sorted(waiting))
+            return answers, 1
+        for item in shell.drain(first_timeout_s=min(remaining, 0.05)):
+            message = item.message
+            if isinstance(message, Actuation) and message.tick == node.tick:
+                answers[message.vehicle_id] = message
+    return answers, 0
+
+
+def _collect_until(shell: Shell, wall_deadline: float) -> dict[int, Actuation]:
+    answers: dict[int, Actuation] = {}
+    while not shell.stop.is_set():
+        remaining = wall_deadline - time.monotonic()
+        if remaining <= 0:
+            break
+        for item in shell.drain(first_timeout_s=remaining):
+            if isinstance(item.message, Actuation):
+                answers[item.message.vehicle_id] = item.message
+    return answers
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,58 @@
+"""The world's geometry: obstacles (known and unknown), the range sensor and collisions."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from messages.scenario import Box, MapSpec
+
+
+def distance_to_box(x_m: float, y_m: float, box: Box) -> float:
+    """Euclidean distance (m) from a point to a box; 0 inside."""
+    dx = max(box.xmin_m - x_m, 0.0, x_m - box.xmax_m)
+    dy = max(box.ymin_m - y_m, 0.0, y_m - box.ymax_m)
+    return math.hypot(dx, dy)
+
+
+class World:
+    """Obstacles of a scenario's map, with the queries the sim needs each tick."""
+
+    def __init__(self, spec: MapSpec) -> None:
+        self.spec = spec
+        self.boxes = spec.obstacles
+
+    def range_hits(
+        self, x_m: float, y_m: float, radius_m: float
+    ) -> tuple[tuple[float, float], ...]:
+        """Obstacle boundary points within radius_m, sampled every cell_m (no occlusion model)."""
+        if radius_m <= 0:
+            return ()
+        hits: list[tuple[float, float]] = []
+        step = self.spec.cell_m
+        for box in self.boxes:
+            if distance_to_box(x_m, y_m, box) > radius_m:
+                continue
+            for px, py in _boundary_points(box, step):
+                if math.hypot(px - x_m, py - y_m) <= radius_m:
+                    hits.append((round(px, 4), round(py, 4)))
+        return tuple(hits)
+
+    def in_collision(self, x_m: float, y_m: float, body_radius_m: float) -> bool:
+        """True when a round body of body_radius_m overlaps an obstacle or leaves the map."""
+        if not (body_radius_m <= x_m <= self.spec.width_m - body_radius_m):
+            return True
+        if not (body_radius_m <= y_m <= self.spec.height_m - body_radius_m):
+            return True
+        return any(distance_to_box(x_m, y_m, box) < body_radius_m for box in self.boxes)
+
+
+def _boundary_points(box: Box, step_m: float) -> list[tuple[float, float]]:
+    xs = np.arange(box.xmin_m, box.xmax_m + step_m / 2, step_m)
+    ys = np.arange(box.ymin_m, box.ymax_m + step_m / 2, step_m)
+    points = [(float(x), box.ymin_m) for x in xs] + [(float(x), box.ymax_m) for x in xs]
+    points += [(box.xmin_m, float(y)) for y in ys[1:-1]] + [
+        (box.xmax_m, float(y)) for y in ys[1:-1]
+    ]
+    return points

@@ -1,0 +1,89 @@
+"""Garbage and wrong-type messages on every topic each process subscribes to.
+
+Every process must keep running and working, and its rejection counter must rise.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import msgspec
+import pytest
+import zenoh
+
+from messages.central import CentralStatus
+from messages.codec import encode
+from messages.command import Hold
+from messages.diag import Diagnostics
+from messages.header import Header
+from messages.keys import Keys
+from messages.sim import Clock, Truth
+from messages.transport import client_config, query_one
+from messages.vehicle import Mode
+from sim.launcher import free_port
+from tests.integration.conftest import DEFAULT_SCENARIO, Processes, wait_until
+
+pytestmark = pytest.mark.integration
+H = Header(stamp_ns=0, sender="test/0", seq=0)
+GARBAGE = [b"", b"\x00\x01\x02 not msgpack", b"\xc1", encode([1, 2, 3]), encode({"header": "x"})]
+# well-formed messages of a type that no subscribed key carries
+WRONG_TYPE = [
+    encode(Clock(header=H, tick=1, sim_time_ns=1, dt_ns=1, lockstep=True)),
+    encode(Diagnostics(header=H, role="x", process_id="0", pid=1, received={}, rejected={})),
+]
+
+
+def test_every_process_survives_bad_input(processes: Processes, tmp_path: Path) -> None:
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    fleet = "robust"
+    keys = Keys(fleet)
+    common = ["--connect", endpoint, "--fleet", fleet]
+    scenario = str(DEFAULT_SCENARIO)
+    processes.start("router", "-m", "central.router", "--listen", endpoint, "--fleet", fleet)
+    sim = processes.start("sim", "-m", "sim", scenario, "--realtime", *common)
+    central = processes.start("central", "-m", "central", "--scenario", scenario, *common)
+    agents = [
+        processes.start(f"agent{i}", "-m", "agent", "--id", str(i), *common) for i in range(1, 5)
+    ]  # agents fetch the scenario from the sim's queryable
+    subscribed = {
+        ("sim", "0"): [keys.actuation(1)],
+        ("central", "0"): [keys.camera, keys.state(1), keys.bid(1)],
+        ("agent", "1"): [keys.sensors(1), keys.camera, keys.command(1), keys.bid_request],
+    }
+    with zenoh.open(client_config([endpoint])) as session:
+
+        def diag(role: str, pid: str) -> Diagnostics | None:
+            return query_one(session, keys.diag(role, pid), Diagnostics, 1.0)
+
+        for role, pid in subscribed:
+            wait_until(lambda r=role, p=pid: diag(r, p), 60, f"{role}/{pid} diagnostics")
+        truths: list[Truth] = []
+        decode_truth = msgspec.msgpack.Decoder(Truth).decode
+        session.declare_subscriber(
+            keys.truth, lambda sample: truths.append(decode_truth(sample.payload.to_bytes()))
+        )
+        wait_until(lambda: len(truths) > 5, 60, "the sim to tick")
+        before = {k: diag(*k) for k in subscribed}
+        for targets in subscribed.values():
+            for key in targets:
+                for payload in GARBAGE + WRONG_TYPE:
+                    session.put(key, payload)
+        # a well-formed command for another vehicle on vehicle 1's key is also not accepted
+        session.put(keys.command(1), encode(Hold(header=H, vehicle_id=2, command_id=99)))
+        time.sleep(1.0)
+        tick_after_garbage = truths[-1].tick
+        for (role, pid), targets in subscribed.items():
+            after = diag(role, pid)
+            assert after is not None, f"{role}/{pid} stopped answering"
+            for key in targets:
+                rose = after.rejected.get(key, 0) - before[(role, pid)].rejected.get(key, 0)
+                assert rose >= len(GARBAGE + WRONG_TYPE), (role, key, after.rejected)
+        wait_until(lambda: truths[-1].tick > tick_after_garbage + 10, 30, "the sim to go on")
+        status = query_one(session, keys.central_status, CentralStatus, 2.0)
+        assert status is not None and {v.vehicle_id for v in status.vehicles} == {1, 2, 3, 4}
+        assert all(v.alive for v in status.vehicles)
+        assert next(v for v in status.vehicles if v.vehicle_id == 1).mode != Mode.HOLDING
+    for process in [sim, central, *agents]:
+        assert process.poll() is None, "a process died of bad input"

@@ -1,0 +1,54 @@
+"""The default scenario with every node in one process: the closest free unit gets each target."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from messages.scenario import load_scenario
+from sim.batch import BatchRun
+from sim.monitor import RunMonitor
+from tests.oracles import closest_unit_by_dijkstra
+
+DEFAULT = Path(__file__).resolve().parents[2] / "sim" / "scenarios" / "city_blocks.toml"
+
+
+@pytest.fixture(scope="module")
+def run() -> tuple[BatchRun, RunMonitor]:
+    scenario, _ = load_scenario(DEFAULT)
+    batch = BatchRun(scenario)
+    return batch, batch.run()
+
+
+def test_every_target_is_reached_within_the_radius(run: tuple[BatchRun, RunMonitor]) -> None:
+    batch, monitor = run
+    assert monitor.success, monitor.summary()["targets"]
+    for target in monitor.targets.values():
+        assert target.reach_error_m is not None and target.reach_error_m <= 0.2
+    assert monitor.sim_time_s < batch.sim.scenario.success.time_limit_s
+    assert batch.sim.truth().collisions == 0
+
+
+def test_each_target_goes_to_the_closest_free_unit(run: tuple[BatchRun, RunMonitor]) -> None:
+    batch, monitor = run
+    scenario = batch.sim.scenario
+    inflation = next(iter(batch.agents.values())).inflation_m
+    for target in monitor.targets.values():
+        free = {
+            u: xy
+            for u, xy in target.truth_at_appearance.items()
+            if u not in target.busy_at_appearance
+        }
+        ranked = closest_unit_by_dijkstra(scenario, inflation, free, (target.x_m, target.y_m))
+        assert ranked[1][0] - ranked[0][0] > 0.3, "the scenario must not hinge on a near tie"
+        assert target.vehicle_id == ranked[0][1], (target.target_id, ranked)
+        bid = target.bids_m[target.vehicle_id]
+        assert bid == pytest.approx(ranked[0][0], abs=0.3)
+
+
+def test_a_busy_unit_is_not_used(run: tuple[BatchRun, RunMonitor]) -> None:
+    _, monitor = run
+    units = [t.vehicle_id for t in monitor.targets.values()]
+    assert len(set(units)) == len(units)  # the three targets overlap in time: three units
+    assert monitor.targets["T3"].busy_at_appearance == sorted(units[:2])
