@@ -9,18 +9,18 @@ import threading
 import time
 from collections.abc import Sequence
 
+import zenoh
+
 from central.config import central_config
 from central.node import CentralNode
 from messages.keys import Keys, id_from_key
-from messages.scenario import ScenarioError
 from messages.sim import CameraFrame
 from messages.transport import (
     Shell,
     add_connection_args,
     install_stop_signals,
     obtain_scenario,
-    open_client,
-    setup_logging,
+    run_client,
 )
 from messages.vehicle import Bid, VehicleState
 
@@ -34,66 +34,54 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run central: the fleet registry, target allocation and the status service.",
     )
     parser.add_argument("--scenario", help="scenario TOML file (default: ask the simulator)")
-    parser.add_argument("--log-level", default="INFO")
     add_connection_args(parser)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    setup_logging(args.log_level)
-    keys = Keys(args.fleet)
-    try:
-        session = open_client(args)
-    except ConnectionError as err:
-        print(f"swarm central: {err}", file=sys.stderr)
-        return 3
-    with session:
-        try:
-            scenario, text, source = obtain_scenario(
-                session, keys, args.scenario, args.connect_timeout_s
-            )
-            config = central_config(scenario, text, source)
-        except ScenarioError as err:
-            print(f"swarm central: {err}", file=sys.stderr)
-            return 2
-        node = CentralNode(config, keys)
-        lock = threading.Lock()  # the status queryable reads the node from Zenoh's thread
-        shell = Shell(session, keys, "central", 0)
-        install_stop_signals(shell.stop)
-        alive_changes: list[tuple[int, bool]] = []
+    return run_client("central", args, lambda session, keys: _serve(session, keys, args))
 
-        def on_alive(key: str, alive: bool) -> None:
-            vehicle = id_from_key(key, -1)
-            if vehicle.isdigit():
-                with lock:
-                    alive_changes.append((int(vehicle), alive))
 
-        def status() -> object:
+def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
+    scenario, text, source = obtain_scenario(session, keys, args.scenario, args.connect_timeout_s)
+    node = CentralNode(central_config(scenario, text, source), keys)
+    lock = threading.Lock()  # the status queryable reads the node from Zenoh's thread
+    shell = Shell(session, keys, "central", 0)
+    install_stop_signals(shell.stop)
+    alive_changes: list[tuple[int, bool]] = []
+
+    def on_alive(key: str, alive: bool) -> None:
+        vehicle = id_from_key(key, -1)
+        if vehicle.isdigit():
             with lock:
-                return node.status()
+                alive_changes.append((int(vehicle), alive))
 
-        shell.subscribe(keys.camera, CameraFrame)
-        shell.subscribe(keys.state_all, VehicleState)
-        shell.subscribe(keys.bid_all, Bid)
-        shell.watch_alive(keys.alive_all("agent"), on_alive)
-        shell.serve(keys.central_status, status)
-        shell.announce()
-        _LOG.info("central up in fleet %s", args.fleet)
-        try:
-            while not shell.stop.is_set():
-                items = shell.drain(first_timeout_s=TICK_S)
-                now = time.monotonic()
-                with lock:
-                    for vehicle_id, alive in alive_changes:
-                        node.on_alive(vehicle_id, alive)
-                    alive_changes.clear()
-                    out = [pair for item in items for pair in node.handle(now, item.message)]
-                    out += node.tick(now)
-                for key, message in out:
-                    shell.publish(key, message)
-        finally:
-            shell.close()
+    def status() -> object:
+        with lock:
+            return node.status()
+
+    shell.subscribe(keys.camera, CameraFrame)
+    shell.subscribe(keys.state_all, VehicleState)
+    shell.subscribe(keys.bid_all, Bid)
+    shell.watch_alive(keys.alive_all("agent"), on_alive)
+    shell.serve(keys.central_status, status)
+    shell.announce()
+    _LOG.info("central up in fleet %s", args.fleet)
+    try:
+        while not shell.stop.is_set():
+            items = shell.drain(first_timeout_s=TICK_S)
+            now = time.monotonic()
+            with lock:
+                for vehicle_id, alive in alive_changes:
+                    node.on_alive(vehicle_id, alive)
+                alive_changes.clear()
+                out = [pair for item in items for pair in node.handle(now, item.message)]
+                out += node.tick(now)
+            for key, message in out:
+                shell.publish(key, message)
+    finally:
+        shell.close()
     _LOG.info("central stopped")
     return 0
 

@@ -9,13 +9,14 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+import zenoh
 from rich.console import Console
 from rich.table import Table
 
 from messages.central import CentralStatus
 from messages.codec import to_json
 from messages.keys import Keys
-from messages.transport import add_connection_args, open_client, query_one
+from messages.transport import add_connection_args, query_one, run_client
 
 LATEST_RUN = Path("runs") / "latest"
 
@@ -88,17 +89,16 @@ def _num(value: float, digits: int = 2) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     resolve_connection(args)
-    try:
-        session = open_client(args)
-    except ConnectionError as err:
-        print(f"swarm status: {err}", file=sys.stderr)
-        return 3
-    with session:
-        key = Keys(args.fleet).central_status
-        status = query_one(session, key, CentralStatus, args.timeout_s)
+    return run_client("status", args, lambda session, keys: _show(session, keys, args))
+
+
+def _show(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
+    status = query_one(session, keys.central_status, CentralStatus, args.timeout_s)
     if status is None:
         print(
-            f"swarm status: central did not answer on {key} (fleet {args.fleet!r})", file=sys.stderr
+            f"swarm status: central did not answer on {keys.central_status} "
+            f"(fleet {args.fleet!r}); is the swarm running?",
+            file=sys.stderr,
         )
         return 1
     if args.json:

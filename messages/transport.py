@@ -13,6 +13,7 @@ import logging
 import os
 import queue
 import signal
+import sys
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -35,7 +36,8 @@ RECONNECT = {"period_init_ms": 100, "period_max_ms": 500, "period_increase_facto
 
 
 def add_connection_args(parser: argparse.ArgumentParser) -> None:
-    """The connection flags every process shares."""
+    """The connection flags every process shares (and --log-level)."""
+    parser.add_argument("--log-level", default="INFO", help="DEBUG, INFO, WARNING (default INFO)")
     group = parser.add_argument_group("connection")
     group.add_argument(
         "--connect",
@@ -283,3 +285,26 @@ def obtain_scenario(
         raise ScenarioError(f"no scenario file given and no simulator answered on {keys.scenario}")
     text = payload.decode("utf-8")
     return load_scenario_text(text, keys.scenario), text, keys.scenario
+
+
+def run_client(
+    name: str, args: argparse.Namespace, body: Callable[[zenoh.Session, Keys], int]
+) -> int:
+    """Open the client session of process `name` and run body(session, keys) in it.
+
+    A router that cannot be reached exits 3 and a bad scenario exits 2, each with one clear line
+    on stderr; the session is closed however body ends.
+    """
+    setup_logging(args.log_level)
+    keys = Keys(args.fleet)
+    try:
+        session = open_client(args)
+    except ConnectionError as err:
+        print(f"swarm {name}: {err}", file=sys.stderr)
+        return 3
+    with session:
+        try:
+            return body(session, keys)
+        except ScenarioError as err:
+            print(f"swarm {name}: {err}", file=sys.stderr)
+            return 2

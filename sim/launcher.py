@@ -24,6 +24,8 @@ from datetime import datetime
 from pathlib import Path
 from typing import IO, Any
 
+import msgspec
+
 from agent.config import agent_config
 from central.config import central_config
 from messages.central import Assignment
@@ -34,6 +36,7 @@ from messages.transport import Shell, client_config
 from messages.vehicle import VehicleState
 from sim.config import sim_config
 from sim.monitor import RunMonitor
+from sim.process import add_time_args
 from sim.report import Reporter
 
 DEFAULT_SCENARIO = Path(__file__).parent / "scenarios" / "city_blocks.toml"
@@ -55,18 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--vehicles", type=int, metavar="N", help="use only the first N vehicles of the scenario"
     )
-    mode = parser.add_mutually_exclusive_group()
-    mode.add_argument(
-        "--lockstep",
-        dest="lockstep",
-        action="store_true",
-        default=True,
-        help="sim waits for every agent each tick: reproducible, faster than real time (default)",
-    )
-    mode.add_argument(
-        "--realtime", dest="lockstep", action="store_false", help="sim steps at wall-clock pace"
-    )
-    parser.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
+    add_time_args(parser)
     parser.add_argument("--port", type=int, help="router port on 127.0.0.1 (default: a free one)")
     parser.add_argument("--fleet", help="fleet name (default: one of its own per run)")
     parser.add_argument(
@@ -99,8 +91,6 @@ def trimmed(scenario: Scenario, text: str, vehicles: int | None) -> tuple[Scenar
     """The scenario with only its first `vehicles` vehicles, as a struct and as TOML text."""
     if vehicles is None or vehicles == len(scenario.vehicles):
         return scenario, text
-    import msgspec
-
     smaller = msgspec.structs.replace(scenario, vehicles=scenario.vehicles[:vehicles])
     return smaller, msgspec.toml.encode(smaller).decode()
 

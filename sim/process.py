@@ -14,6 +14,7 @@ import time
 from collections.abc import Sequence
 
 import numpy as np
+import zenoh
 
 from messages.keys import Keys, id_from_key
 from messages.scenario import ScenarioError, load_scenario
@@ -22,8 +23,8 @@ from messages.transport import (
     Shell,
     add_connection_args,
     install_stop_signals,
-    open_client,
-    setup_logging,
+    obtain_scenario,
+    run_client,
 )
 from sim.config import sim_config
 from sim.node import SimNode
@@ -53,65 +54,63 @@ class AlivePeers:
             return set(self.agents)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="swarm sim", description="Run the simulated world of a scenario."
-    )
-    parser.add_argument("scenario", help="scenario TOML file")
+def add_time_args(parser: argparse.ArgumentParser) -> None:
+    """--lockstep / --realtime and --seed, shared by `swarm sim` and `swarm up`."""
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument(
         "--lockstep",
         dest="lockstep",
         action="store_true",
         default=True,
-        help="step as fast as the slowest agent allows (default; reproducible)",
+        help="the sim waits for every live agent each tick: reproducible, faster than real "
+        "time (default)",
     )
     mode.add_argument(
-        "--realtime",
-        dest="lockstep",
-        action="store_false",
-        help="step at wall-clock pace (times realtime_speed)",
+        "--realtime", dest="lockstep", action="store_false", help="the sim steps at wall-clock pace"
     )
     parser.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
-    parser.add_argument("--log-level", default="INFO")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="swarm sim", description="Run the simulated world of a scenario."
+    )
+    parser.add_argument("scenario", help="scenario TOML file")
+    add_time_args(parser)
     add_connection_args(parser)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    setup_logging(args.log_level)
-    try:
-        scenario, text = load_scenario(args.scenario)
-        config = sim_config(scenario, text, args.scenario)
+    try:  # a bad scenario is said before connecting to anything
+        load_scenario(args.scenario)
     except ScenarioError as err:
         print(f"swarm sim: {err}", file=sys.stderr)
         return 2
+    return run_client("sim", args, lambda session, keys: _serve(session, keys, args))
+
+
+def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
+    scenario, text, source = obtain_scenario(session, keys, args.scenario, 0.0)
+    config = sim_config(scenario, text, source)
     seed = scenario.seed if args.seed is None else args.seed
-    keys = Keys(args.fleet)
     node = SimNode(scenario, config, keys, np.random.default_rng(seed), lockstep=args.lockstep)
+    shell = Shell(session, keys, "sim", 0)
+    install_stop_signals(shell.stop)
+    peers = AlivePeers()
+    shell.watch_alive(keys.alive_all("agent"), peers.on_change)
+    shell.watch_alive(keys.alive_all("central"), peers.on_change)
+    shell.subscribe(keys.actuation_all, Actuation)
+    scenario_bytes = text.encode("utf-8")
+    shell.serve(keys.scenario, lambda: scenario_bytes)
+    shell.announce()
     try:
-        session = open_client(args)
-    except ConnectionError as err:
-        print(f"swarm sim: {err}", file=sys.stderr)
-        return 3
-    with session:
-        shell = Shell(session, keys, "sim", 0)
-        install_stop_signals(shell.stop)
-        peers = AlivePeers()
-        shell.watch_alive(keys.alive_all("agent"), peers.on_change)
-        shell.watch_alive(keys.alive_all("central"), peers.on_change)
-        shell.subscribe(keys.actuation_all, Actuation)
-        scenario_bytes = text.encode("utf-8")
-        shell.serve(keys.scenario, lambda: scenario_bytes)
-        shell.announce()
-        try:
-            _wait_for_peers(
-                shell, peers, {v.id for v in scenario.vehicles}, config.startup_timeout_s
-            )
-            _run(shell, node, peers, scenario.success.time_limit_s)
-        finally:
-            shell.close()
+        expected = {v.id for v in scenario.vehicles}
+        _wait_for_peers(shell, peers, expected, config.startup_timeout_s)
+        _run(shell, node, peers, scenario.success.time_limit_s)
+    finally:
+        shell.close()
     return 0
 
 

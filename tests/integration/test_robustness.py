@@ -5,6 +5,9 @@ Every process must keep running and working, and its rejection counter must rise
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -22,7 +25,7 @@ from messages.sim import Clock, Truth
 from messages.transport import client_config, query_one
 from messages.vehicle import Mode
 from sim.launcher import free_port
-from tests.integration.conftest import DEFAULT_SCENARIO, Processes, wait_until
+from tests.integration.conftest import DEFAULT_SCENARIO, ROOT, Processes, wait_until
 
 pytestmark = pytest.mark.integration
 H = Header(stamp_ns=0, sender="test/0", seq=0)
@@ -87,3 +90,19 @@ def test_every_process_survives_bad_input(processes: Processes, tmp_path: Path) 
         assert next(v for v in status.vehicles if v.vehicle_id == 1).mode != Mode.HOLDING
     for process in [sim, central, *agents]:
         assert process.poll() is None, "a process died of bad input"
+    _check_status_cli(endpoint, fleet)
+
+
+def _check_status_cli(endpoint: str, fleet: str) -> None:
+    """`swarm status` against the running swarm, as JSON and as tables."""
+    base = [sys.executable, "-m", "central.cli", "status", "--connect", endpoint, "--fleet", fleet]
+    result = subprocess.run([*base, "--json"], cwd=ROOT, capture_output=True, text=True,
+                            timeout=30)
+    assert result.returncode == 0, result.stderr
+    status = json.loads(result.stdout)
+    assert sorted(v["vehicle_id"] for v in status["vehicles"]) == [1, 2, 3, 4]
+    table = subprocess.run(base, cwd=ROOT, capture_output=True, text=True, timeout=30)
+    assert table.returncode == 0 and "vehicles" in table.stdout and "targets" in table.stdout
+    wrong = subprocess.run([*base[:-1], "nobody"], cwd=ROOT, capture_output=True, text=True,
+                           timeout=30)
+    assert wrong.returncode == 1 and "did not answer" in wrong.stderr
