@@ -1,0 +1,150 @@
+"""CentralNode in-process: targets from the camera, bidding rounds, assignment, reassignment."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+from central.config import CentralConfig
+from central.node import CentralNode
+from messages.central import Assignment, BidRequest
+from messages.command import GoTo
+from messages.header import Header
+from messages.keys import Keys
+from messages.sim import CameraFrame, Fix
+from messages.vehicle import Bid, BidCost, Mode, VehicleState
+
+KEYS = Keys("t")
+
+
+def header(stamp_ns: int = 0, sender: str = "x/0") -> Header:
+    return Header(stamp_ns=stamp_ns, sender=sender, seq=0)
+
+
+def state(vid: int, mode: Mode = Mode.IDLE, task: str = "", stamp_ns: int = 0) -> VehicleState:
+    return VehicleState(
+        header=header(stamp_ns, f"agent/{vid}"),
+        vehicle_id=vid,
+        x_m=0.0,
+        y_m=0.0,
+        yaw_rad=0.0,
+        speed_mps=0.0,
+        turn_rate_radps=0.0,
+        position_std_m=0.01,
+        carrot_x_m=0.0,
+        carrot_y_m=0.0,
+        mode=mode,
+        task_id=task,
+    )
+
+
+def sighting(target: str, x: float = 1.0, y: float = 2.0, t_ns: int = 10**9) -> CameraFrame:
+    fix = Fix(object_kind="target", object_id=target, x_m=x, y_m=y)
+    return CameraFrame(header=header(t_ns), capture_ns=t_ns, fixes=(fix,), position_std_m=0.01)
+
+
+def bid(vid: int, round_id: int, target: str, length: float | None) -> Bid:
+    cost = BidCost(target_id=target, reachable=length is not None, path_length_m=length or -1.0)
+    return Bid(header=header(), vehicle_id=vid, round_id=round_id, available=True, costs=(cost,))
+
+
+def of_type(out: list[tuple[str, Any]], kind: type) -> list[tuple[str, Any]]:
+    return [(k, m) for k, m in out if isinstance(m, kind)]
+
+
+@pytest.fixture
+def node() -> CentralNode:
+    central = CentralNode(CentralConfig(bid_deadline_s=2.0, command_retry_s=1.0), KEYS)
+    for vid in (1, 2, 3):
+        central.on_alive(vid, True)
+        central.handle(0.0, state(vid))
+    return central
+
+
+def open_round(node: CentralNode, target: str = "T1", now: float = 0.0) -> BidRequest:
+    requests = of_type(node.handle(now, sighting(target)), BidRequest)
+    assert len(requests) == 1
+    key, request = requests[0]
+    assert key == KEYS.bid_request and request.targets[0].target_id == target
+    return request
+
+
+def test_closest_bidder_gets_the_goto(node: CentralNode) -> None:
+    request = open_round(node)
+    assert node.handle(0.1, bid(1, request.round_id, "T1", 5.0)) == []  # waits for all
+    node.handle(0.2, bid(2, request.round_id, "T1", 3.0))
+    out = node.handle(0.3, bid(3, request.round_id, "T1", None))
+    ((key, goto),) = of_type(out, GoTo)
+    assert key == KEYS.command(2) and goto.target_id == "T1" and (goto.x_m, goto.y_m) == (1, 2)
+    ((_, assignment),) = of_type(out, Assignment)
+    assert assignment.vehicle_id == 2 and set(assignment.bids) == {1, 2, 3}
+    assert node.free_vehicles() == [1, 3]
+
+
+def test_deadline_closes_a_round_with_the_bids_that_came(node: CentralNode) -> None:
+    request = open_round(node)
+    node.handle(0.1, bid(3, request.round_id, "T1", 7.0))
+    assert of_type(node.tick(1.9), GoTo) == []
+    ((key, _),) = of_type(node.tick(2.1), GoTo)
+    assert key == KEYS.command(3)
+
+
+def test_bids_of_another_round_are_ignored(node: CentralNode) -> None:
+    request = open_round(node)
+    node.handle(0.1, bid(1, request.round_id + 1, "T1", 1.0))
+    node.handle(0.1, bid(2, request.round_id, "T1", 4.0))
+    ((key, _),) = of_type(node.tick(2.5), GoTo)
+    assert key == KEYS.command(2)
+
+
+def test_busy_vehicle_is_not_asked_and_becomes_free_on_arrival(node: CentralNode) -> None:
+    first = open_round(node, "T1")
+    for vid, length in ((1, 1.0), (2, 2.0), (3, 3.0)):
+        node.handle(0.1, bid(vid, first.round_id, "T1", length))
+    second = open_round(node, "T2", now=0.2)
+    assert node.round is not None and node.round.asked == {2, 3}
+    node.handle(0.3, state(1, Mode.GOING, "T1"))
+    node.handle(0.4, state(1, Mode.ARRIVED, "T1", stamp_ns=5 * 10**9))
+    assert node.targets["T1"].status == "reached" and node.targets["T1"].reached_ns == 5 * 10**9
+    assert 1 in node.free_vehicles()
+    assert second.round_id == first.round_id + 1
+
+
+def test_no_reachable_bid_leaves_the_target_pending_then_retries(node: CentralNode) -> None:
+    request = open_round(node)
+    for vid in (1, 2, 3):
+        node.handle(0.1, bid(vid, request.round_id, "T1", None))
+    assert node.targets["T1"].status == "pending"
+    assert of_type(node.tick(1.0), BidRequest) == []  # not before the retry time
+    assert len(of_type(node.tick(2.2), BidRequest)) == 1
+
+
+def test_goto_is_resent_until_acknowledged(node: CentralNode) -> None:
+    request = open_round(node)
+    for vid, length in ((1, 1.0), (2, 2.0), (3, 3.0)):
+        node.handle(0.1, bid(vid, request.round_id, "T1", length))
+    assert of_type(node.tick(0.5), GoTo) == []
+    ((_, again),) = of_type(node.tick(1.2), GoTo)
+    assert again.target_id == "T1"
+    node.handle(1.3, state(1, Mode.GOING, "T1"))
+    assert of_type(node.tick(5.0), GoTo) == []
+
+
+def test_a_vanished_vehicle_s_target_goes_to_another(node: CentralNode) -> None:
+    request = open_round(node)
+    for vid, length in ((1, 1.0), (2, 2.0), (3, 3.0)):
+        node.handle(0.1, bid(vid, request.round_id, "T1", length))
+    node.on_alive(1, False)
+    retry = of_type(node.tick(0.2), BidRequest)
+    assert len(retry) == 1 and node.round is not None and node.round.asked == {2, 3}
+    node.handle(0.3, bid(2, retry[0][1].round_id, "T1", 2.0))
+    ((key, _),) = of_type(node.handle(0.3, bid(3, retry[0][1].round_id, "T1", 3.0)), GoTo)
+    assert key == KEYS.command(2)
+
+
+def test_status_lists_vehicles_and_targets(node: CentralNode) -> None:
+    open_round(node)
+    status = node.status()
+    assert [v.vehicle_id for v in status.vehicles] == [1, 2, 3]
+    assert [(t.target_id, t.status) for t in status.targets] == [("T1", "bidding")]
