@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP_RUN := $(VENV)/.installed-run
 STAMP_DEV := $(VENV)/.installed-dev
 
-.PHONY: demo test lint typecheck unit clean
+.PHONY: demo test lint typecheck unit bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -33,6 +33,16 @@ unit: $(STAMP_DEV)
 
 test: lint typecheck $(STAMP_DEV)
 	$(BIN)/python -m pytest -q
+
+STAMP_BENCH := $(VENV)/.installed-bench
+$(STAMP_BENCH): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[dev,bench]'
+	touch $@ $(STAMP_DEV) $(STAMP_RUN)
+
+# Benchmarks print figures against peers measured in the same run (not part of `make test`).
+bench: $(STAMP_BENCH)
+	$(BIN)/python tests/bench/bench_astar.py --all
+	@for b in tests/bench/bench_*.py; do [ "$$b" = tests/bench/bench_astar.py ] || $(BIN)/python $$b; done
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache

@@ -9,6 +9,7 @@ from collections.abc import Sequence
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "up": ("sim.launcher", "run a scenario: router, sim, central and one agent per vehicle"),
     "status": ("central.status", "show the vehicles and targets of a running swarm"),
+    "plan": ("agent.plan_cli", "plan a MovingAI benchmark with the onboard planner, check lengths"),
     "router": ("central.router", "run the embedded Zenoh router"),
     "sim": ("sim.process", "run the simulator of a scenario"),
     "central": ("central.process", "run central (registry, allocation, status service)"),

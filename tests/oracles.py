@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import os
+from pathlib import Path
 
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -67,3 +69,10 @@ def closest_unit_by_dijkstra(
         cell = nearest_free(grid.inflated, grid.spec.world_to_cell(x, y))
         ranked.append((float(lengths[cell]) * grid.spec.cell_m, unit))
     return sorted(ranked)
+
+
+def data_dir() -> Path | None:
+    """The benchmark data folder: $ZENSWARM_DATA, else ../shared/data beside the project."""
+    env = os.environ.get("ZENSWARM_DATA")
+    candidate = Path(env) if env else Path(__file__).resolve().parents[2] / "shared" / "data"
+    return candidate if candidate.is_dir() else None

@@ -25,7 +25,7 @@ PURE_PACKAGES = [
 ]
 NODE_MODULES = ["agent/node.py", "central/node.py", "sim/node.py", "sim/monitor.py"]
 TRANSPORT = {"zenoh", "pymavlink"}
-PURE_ALLOWED = {"numpy", "scipy", "filterpy", "__future__"}
+PURE_ALLOWED = {"numpy", "scipy", "filterpy", "numba", "__future__"}
 
 
 def _modules() -> list[Path]:

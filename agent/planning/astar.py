@@ -210,6 +210,7 @@ def plan_path(
 ) -> WorldPath:
     """Shortest collision-free polyline (metres, world frame) on grid.inflated.
 
+    The search is jump point search (jps.py, same graph and lengths as astar_grid, compiled).
     A start inside the inflation margin (a vehicle may sit there) is snapped to the nearest
     free cell centre within snap_radius_m; the path then leaves from start_xy towards that
     centre. A goal in a blocked cell of grid.inflated gives GOAL_BLOCKED. The polyline is the
@@ -229,7 +230,7 @@ def plan_path(
         start_cell = snap_cell
     if grid.inflated[goal_cell]:
         return _world_failed(PlanStatus.GOAL_BLOCKED)
-    cell_path = astar_grid(grid.inflated, start_cell, goal_cell)
+    cell_path = grid.planner().search(start_cell, goal_cell)
     if cell_path.status is not PlanStatus.OK:
         return _world_failed(cell_path.status, cell_path.expanded)
     centres = [spec.cell_to_world(row, col) for row, col in _corner_cells(cell_path.cells)]

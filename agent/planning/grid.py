@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy import ndimage
@@ -137,11 +138,21 @@ class OccupancyGrid:
     spec: the grid geometry.
     blocked: raw obstacles, bool (rows, cols).
     inflated: the planning map, bool (rows, cols): obstacles grown by the vehicle's clearance.
+    Change the maps through add_obstacle_points (which also drops the cached planner).
     """
 
     spec: GridSpec
     blocked: np.ndarray
     inflated: np.ndarray
+    _planner: Any = field(default=None, init=False, repr=False)
+
+    def planner(self) -> Any:
+        """The JumpPointPlanner of the current `inflated` map, rebuilt after a change."""
+        if self._planner is None:
+            from agent.planning.jps import JumpPointPlanner  # jps imports this module
+
+            self._planner = JumpPointPlanner(self.inflated)
+        return self._planner
 
     @classmethod
     def from_boxes(
@@ -179,4 +190,5 @@ class OccupancyGrid:
         rows, cols = stamped[:, 0], stamped[:, 1]
         keep = (rows >= 0) & (rows < self.spec.rows) & (cols >= 0) & (cols < self.spec.cols)
         self.inflated[rows[keep], cols[keep]] = True
+        self._planner = None
         return True
