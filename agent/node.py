@@ -16,7 +16,7 @@ import numpy as np
 from agent.config import AgentConfig
 from agent.control.pi import WheelSpeedController
 from agent.estimation.kalman import EstimatorParams, PoseEstimator
-from agent.guidance.pure_pursuit import GuidanceOutput, PathTracker
+from agent.guidance.pure_pursuit import GuidanceOutput, PathTracker, min_travel_time_s
 from agent.planning.astar import PlanStatus, WorldPath, plan_path
 from agent.planning.grid import GridSpec, OccupancyGrid
 from messages.central import BidRequest
@@ -52,6 +52,7 @@ class AgentNode:
     last_command_id: int = -1
     distance_travelled_m: float = 0.0
     replans: int = 0
+    arrive_at_s: float | None = None  # the rendezvous time of the current task (sim s)
     _bid_paths: dict[str, tuple[tuple[float, float], WorldPath]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -175,6 +176,9 @@ class AgentNode:
     def _follow(self, path: WorldPath) -> None:
         if path.status is PlanStatus.OK:
             self.tracker = PathTracker(path.points_xy, self.config.pursuit)
+            now_s = (self.last_stamp_ns or 0) / NS
+            if self.arrive_at_s is not None and self.arrive_at_s > now_s:
+                self.tracker.schedule(now_s, self.arrive_at_s)  # a rendezvous: a timed carrot
             self.path_xy = path.points_xy
             self.mode = Mode.GOING
         else:
@@ -191,11 +195,13 @@ class AgentNode:
             for target in request.targets:
                 path = self._plan((target.x_m, target.y_m))
                 self._bid_paths[target.target_id] = (here, path)
+                ok = path.status is PlanStatus.OK
                 costs.append(
                     BidCost(
                         target_id=target.target_id,
-                        reachable=path.status is PlanStatus.OK,
-                        path_length_m=path.length_m if path.status is PlanStatus.OK else -1.0,
+                        reachable=ok,
+                        path_length_m=path.length_m if ok else -1.0,
+                        min_travel_s=self._min_travel_s(path) if ok else -1.0,
                     )
                 )
         return key, Bid(
@@ -206,6 +212,15 @@ class AgentNode:
             costs=tuple(costs),
         )
 
+    def _min_travel_s(self, path: WorldPath) -> float:
+        """The shortest time this vehicle can cover `path` in with a timed carrot (s)."""
+        _, _, yaw = self.estimator.pose
+        turn = 0.0
+        if len(path.points_xy) >= 2:
+            dx, dy = path.points_xy[1] - path.points_xy[0]
+            turn = math.remainder(math.atan2(dy, dx) - yaw, math.tau)
+        return min_travel_time_s(path.length_m, turn, self.config.pursuit)
+
     # -- commands --------------------------------------------------------------------------
     def _apply_command(self, command: GoTo | Hold | Land) -> None:
         if command.command_id <= self.last_command_id:
@@ -215,6 +230,7 @@ class AgentNode:
             case GoTo():
                 self.task_id = command.target_id
                 self.goal_xy = (command.x_m, command.y_m)
+                self.arrive_at_s = command.arrive_at_ns / NS if command.arrive_at_ns else None
                 self._follow(self._path_for(command))
             case Hold():
                 self.mode = Mode.HOLDING
@@ -246,7 +262,7 @@ class AgentNode:
         speed, turn = 0.0, 0.0
         if self.mode == Mode.GOING and self.tracker is not None:
             x, y, yaw = self.estimator.pose
-            self.guidance = self.tracker.update(x, y, yaw)
+            self.guidance = self.tracker.update(x, y, yaw, reading.header.stamp_ns / NS)
             speed, turn = self.guidance.speed_mps, self.guidance.turn_rate_radps
             if self.guidance.arrived:
                 self.mode = Mode.ARRIVED

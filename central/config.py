@@ -14,12 +14,12 @@ Positive = Annotated[float, msgspec.Meta(gt=0)]
 class CentralConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
     """bid_deadline_s: wall time a bidding round waits for the free units' bids.
     command_retry_s: wall time after which an unacknowledged command is sent again.
-    same_target_m: two target sightings closer than this with the same id are one target.
+    rendezvous_margin_s: added to a rendezvous time for the commands to reach the units.
     """
 
     bid_deadline_s: Positive = 2.0
     command_retry_s: Positive = 1.0
-    same_target_m: Positive = 0.5
+    rendezvous_margin_s: Annotated[float, msgspec.Meta(ge=0)] = 1.0
 
 
 def central_config(scenario: Scenario, text: str = "", source: str = "<scenario>") -> CentralConfig:

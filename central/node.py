@@ -9,10 +9,12 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 from central.assignment.closest import closest_unit
+from central.assignment.rendezvous import Candidate, plan_rendezvous
 from central.config import CentralConfig
 from messages.central import (
     Assignment,
@@ -25,6 +27,7 @@ from messages.central import (
 from messages.command import GoTo
 from messages.header import Stamper
 from messages.keys import Keys
+from messages.scenario import TargetSpec
 from messages.sim import CameraFrame
 from messages.vehicle import Bid, BidCost, HealthLevel, Mode, VehicleState
 
@@ -41,18 +44,34 @@ class VehicleRecord:
 
 
 @dataclass
+class Leg:
+    """One unit's part in serving a target: its command and whether it got there."""
+
+    vehicle_id: int
+    command_id: int
+    arrive_at_ns: int = 0  # a rendezvous time (sim ns); 0 for as soon as possible
+    acknowledged: bool = False
+    arrived_ns: int = 0
+    last_sent_s: float = -math.inf
+
+
+@dataclass
 class TargetRecord:
     target_id: str
     x_m: float
     y_m: float
     seen_ns: int
+    units: int = 1  # > 1: a rendezvous of that many units
+    stagger_s: float = 0.0
     status: str = "pending"  # pending | bidding | assigned | reached
-    vehicle_id: int = 0
+    legs: dict[int, Leg] = field(default_factory=dict)
     reached_ns: int = 0
-    command_id: int = 0
-    acknowledged: bool = False
-    last_sent_s: float = -math.inf
     retry_after_s: float = -math.inf
+
+    @property
+    def vehicle_id(self) -> int:
+        """The (first) unit serving the target, 0 when none."""
+        return next(iter(self.legs), 0)
 
 
 @dataclass
@@ -65,9 +84,20 @@ class BidRound:
 
 
 class CentralNode:
-    def __init__(self, config: CentralConfig, keys: Keys) -> None:
+    """targets: the scenario's target specs (for rendezvous sizes), by id; unknown ids are
+    single-unit targets. priorities: vehicle id -> priority for staggered arrivals."""
+
+    def __init__(
+        self,
+        config: CentralConfig,
+        keys: Keys,
+        targets: Sequence[TargetSpec] = (),
+        priorities: Mapping[int, int] | None = None,
+    ) -> None:
         self.config = config
         self.keys = keys
+        self.target_specs = {t.id: t for t in targets}
+        self.priorities = dict(priorities or {})
         self.stamper = Stamper("central/0")
         self.vehicles: dict[int, VehicleRecord] = {}
         self.targets: dict[str, TargetRecord] = {}
@@ -87,7 +117,7 @@ class CentralNode:
                 _LOG.warning(
                     "vehicle %d is gone: target %s is pending again", vehicle_id, target.target_id
                 )
-                target.status, target.vehicle_id = "pending", 0
+                self._release(target)
             record.task_id = ""
 
     def handle(self, now_s: float, message: Any) -> list[tuple[str, Any]]:
@@ -112,8 +142,14 @@ class CentralNode:
         for fix in frame.fixes:
             if fix.object_kind != "target" or fix.object_id in self.targets:
                 continue
+            spec = self.target_specs.get(fix.object_id)
             self.targets[fix.object_id] = TargetRecord(
-                fix.object_id, fix.x_m, fix.y_m, seen_ns=frame.capture_ns
+                fix.object_id,
+                fix.x_m,
+                fix.y_m,
+                seen_ns=frame.capture_ns,
+                units=spec.units if spec else 1,
+                stagger_s=spec.stagger_s if spec else 0.0,
             )
             _LOG.info(
                 "new target %s at (%.2f, %.2f) t=%.2f s",
@@ -127,18 +163,31 @@ class CentralNode:
         record = self.vehicles.setdefault(state.vehicle_id, VehicleRecord(state.vehicle_id))
         record.state = state
         task = self.targets.get(record.task_id) if record.task_id else None
-        if task is None or state.task_id != task.target_id:
+        if task is None or state.task_id != task.target_id or state.vehicle_id not in task.legs:
             return
-        task.acknowledged = True
-        if state.mode == Mode.ARRIVED:
-            task.status, task.reached_ns = "reached", state.header.stamp_ns
+        leg = task.legs[state.vehicle_id]
+        leg.acknowledged = True
+        if state.mode == Mode.ARRIVED and not leg.arrived_ns:
+            leg.arrived_ns = state.header.stamp_ns
             record.task_id = ""
             _LOG.info(
-                "target %s reached by vehicle %d at t=%.2f s",
-                task.target_id,
+                "vehicle %d at target %s, t=%.2f s",
                 state.vehicle_id,
-                task.reached_ns / 1e9,
+                task.target_id,
+                leg.arrived_ns / 1e9,
             )
+        if all(leg.arrived_ns for leg in task.legs.values()):
+            task.status = "reached"
+            task.reached_ns = max(leg.arrived_ns for leg in task.legs.values())
+            _LOG.info("target %s reached at t=%.2f s", task.target_id, task.reached_ns / 1e9)
+
+    def _release(self, target: TargetRecord) -> None:
+        """Put a target back to pending and free the units still on their way to it."""
+        for vehicle_id in target.legs:
+            vehicle = self.vehicles.get(vehicle_id)
+            if vehicle is not None and vehicle.task_id == target.target_id:
+                vehicle.task_id = ""
+        target.status, target.legs = "pending", {}
 
     # -- decisions -------------------------------------------------------------------------
     def free_vehicles(self) -> list[int]:
@@ -186,35 +235,54 @@ class CentralNode:
 
     def _decide(self, now_s: float, current: BidRound) -> list[tuple[str, Any]]:
         target = self.targets[current.target_id]
-        costs: dict[int, BidCost] = {}
-        for vehicle_id, bid in current.bids.items():
-            for cost in bid.costs:
-                if bid.available and cost.target_id == target.target_id:
-                    costs[vehicle_id] = cost
         still_free = set(self.free_vehicles())
-        winner = closest_unit(
-            {
-                v: (c.path_length_m if c.reachable else None)
-                for v, c in costs.items()
-                if v in still_free
-            }
-        )
-        out: list[tuple[str, Any]] = []
-        if winner is None:
-            target.status, target.retry_after_s = "pending", now_s + self.config.bid_deadline_s
-            _LOG.warning("no free vehicle can reach target %s yet", target.target_id)
+        costs: dict[int, BidCost] = {
+            vehicle_id: cost
+            for vehicle_id, bid in current.bids.items()
+            for cost in bid.costs
+            if bid.available and cost.target_id == target.target_id
+        }
+        usable = {v: c for v, c in costs.items() if v in still_free and c.reachable}
+        arrivals_ns: dict[int, int] = {}
+        if target.units == 1:
+            winner = closest_unit({v: c.path_length_m for v, c in usable.items()})
+            chosen: tuple[int, ...] = () if winner is None else (winner,)
         else:
-            target.status, target.vehicle_id = "assigned", winner
-            target.command_id, target.acknowledged = self._next_command, False
-            self._next_command += 1
-            self.vehicles[winner].task_id = target.target_id
-            _LOG.info(
-                "target %s -> vehicle %d (bids %s)",
+            meeting = plan_rendezvous(
+                {
+                    v: Candidate(c.path_length_m, c.min_travel_s, self.priorities.get(v, 0))
+                    for v, c in usable.items()
+                },
+                target.units,
+                target.stagger_s,
+                self.config.rendezvous_margin_s,
+            )
+            chosen = meeting.units if meeting else ()
+            if meeting:
+                arrivals_ns = {v: self.sim_ns + int(t * 1e9) for v, t in meeting.arrival_s.items()}
+        out: list[tuple[str, Any]] = []
+        if not chosen:
+            target.status, target.retry_after_s = "pending", now_s + self.config.bid_deadline_s
+            _LOG.warning(
+                "not enough free vehicles can reach target %s yet (%d needed)",
                 target.target_id,
-                winner,
+                target.units,
+            )
+        else:
+            target.status = "assigned"
+            for vehicle_id in chosen:
+                target.legs[vehicle_id] = Leg(
+                    vehicle_id, self._next_command, arrivals_ns.get(vehicle_id, 0)
+                )
+                self._next_command += 1
+                self.vehicles[vehicle_id].task_id = target.target_id
+                out += self._send_goto(now_s, target, target.legs[vehicle_id])
+            _LOG.info(
+                "target %s -> vehicles %s (bids %s)",
+                target.target_id,
+                list(chosen),
                 {v: round(c.path_length_m, 3) for v, c in costs.items()},
             )
-            out += self._send_goto(now_s, target)
         key = self.keys.assignment
         out.append(
             (
@@ -223,27 +291,30 @@ class CentralNode:
                     header=self.stamper.header(key, self.sim_ns),
                     round_id=current.round_id,
                     target_id=target.target_id,
-                    vehicle_id=winner or 0,
+                    vehicle_id=chosen[0] if chosen else 0,
                     bids=costs,
                     free_vehicles=tuple(sorted(current.asked)),
+                    vehicle_ids=chosen,
+                    arrivals_ns=arrivals_ns,
                 ),
             )
         )
         return out
 
-    def _send_goto(self, now_s: float, target: TargetRecord) -> list[tuple[str, Any]]:
-        target.last_sent_s = now_s
-        key = self.keys.command(target.vehicle_id)
+    def _send_goto(self, now_s: float, target: TargetRecord, leg: Leg) -> list[tuple[str, Any]]:
+        leg.last_sent_s = now_s
+        key = self.keys.command(leg.vehicle_id)
         return [
             (
                 key,
                 GoTo(
                     header=self.stamper.header(key, self.sim_ns),
-                    vehicle_id=target.vehicle_id,
-                    command_id=target.command_id,
+                    vehicle_id=leg.vehicle_id,
+                    command_id=leg.command_id,
                     target_id=target.target_id,
                     x_m=target.x_m,
                     y_m=target.y_m,
+                    arrive_at_ns=leg.arrive_at_ns,
                 ),
             )
         ]
@@ -251,12 +322,11 @@ class CentralNode:
     def _resend(self, now_s: float) -> list[tuple[str, Any]]:
         out: list[tuple[str, Any]] = []
         for target in self.targets.values():
-            if (
-                target.status == "assigned"
-                and not target.acknowledged
-                and now_s - target.last_sent_s >= self.config.command_retry_s
-            ):
-                out += self._send_goto(now_s, target)
+            if target.status != "assigned":
+                continue
+            for leg in target.legs.values():
+                if not leg.acknowledged and now_s - leg.last_sent_s >= self.config.command_retry_s:
+                    out += self._send_goto(now_s, target, leg)
         return out
 
     # -- status ----------------------------------------------------------------------------

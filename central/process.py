@@ -45,7 +45,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     scenario, text, source = obtain_scenario(session, keys, args.scenario, args.connect_timeout_s)
-    node = CentralNode(central_config(scenario, text, source), keys)
+    node = CentralNode(
+        central_config(scenario, text, source),
+        keys,
+        scenario.targets,
+        {v.id: v.priority for v in scenario.vehicles},
+    )
     lock = threading.Lock()  # the status queryable reads the node from Zenoh's thread
     shell = Shell(session, keys, "central", 0)
     install_stop_signals(shell.stop)

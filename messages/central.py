@@ -27,8 +27,11 @@ class BidRequest(msgspec.Struct, frozen=True, kw_only=True):
 class Assignment(msgspec.Struct, frozen=True, kw_only=True):
     """Central's decision for one target, with the bids it was made from (for logs and tests).
 
-    vehicle_id: 0 when no vehicle could take the target (it stays pending).
+    vehicle_id: 0 when no vehicle could take the target (it stays pending); the first of
+        vehicle_ids for a rendezvous.
     bids: vehicle id -> its cost to this target, for every bid that arrived in time.
+    vehicle_ids: every unit sent (one, or the k of a rendezvous).
+    arrivals_ns: rendezvous only: vehicle id -> the sim time (ns) it is to arrive at.
     """
 
     header: Header
@@ -37,6 +40,8 @@ class Assignment(msgspec.Struct, frozen=True, kw_only=True):
     vehicle_id: int
     bids: dict[int, BidCost]
     free_vehicles: tuple[int, ...]
+    vehicle_ids: tuple[int, ...] = ()
+    arrivals_ns: dict[int, int] = {}
 
 
 class VehicleEntry(msgspec.Struct, frozen=True, kw_only=True):

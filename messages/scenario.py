@@ -62,21 +62,30 @@ class VehicleParams(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fi
 
 
 class VehicleSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
-    """One vehicle: its id (>= 1) and start pose in the world frame."""
+    """One vehicle: its id (>= 1), start pose in the world frame, and priority (higher arrives
+    first at a staggered rendezvous; ties by id)."""
 
     id: Annotated[int, msgspec.Meta(ge=1, le=9999)]
     x_m: float
     y_m: float
     yaw_rad: float = 0.0
+    priority: int = 0
 
 
 class TargetSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
-    """A fixed target that appears at appear_at_s (sim time) at (x_m, y_m)."""
+    """A fixed target that appears at appear_at_s (sim time) at (x_m, y_m).
+
+    units: how many units must meet there (a rendezvous, paper Fig. 3, when > 1): the closest
+        free ones are sent with timed carrots so that they arrive together, at a time fixed by
+        the slowest of them; stagger_s > 0 spaces their arrivals by priority instead.
+    """
 
     id: Annotated[str, msgspec.Meta(pattern=r"^[A-Za-z0-9_.-]{1,32}$")]
     x_m: float
     y_m: float
     appear_at_s: NonNegativeFloat = 0.0
+    units: Annotated[int, msgspec.Meta(ge=1, le=64)] = 1
+    stagger_s: NonNegativeFloat = 0.0
 
 
 class SuccessSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):

@@ -67,6 +67,7 @@ class BidCost(msgspec.Struct, frozen=True, kw_only=True):
     target_id: str
     reachable: bool
     path_length_m: float
+    min_travel_s: float = 0.0  # the shortest time the bidder can cover that path in (s)
 
 
 class Bid(msgspec.Struct, frozen=True, kw_only=True):

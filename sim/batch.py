@@ -32,7 +32,12 @@ class BatchRun:
         keys = Keys("batch")
         rng = np.random.default_rng(scenario.seed if seed is None else seed)
         self.sim = SimNode(scenario, sim_config(scenario), keys, rng)
-        self.central = CentralNode(central_config(scenario), keys)
+        self.central = CentralNode(
+            central_config(scenario),
+            keys,
+            scenario.targets,
+            {v.id: v.priority for v in scenario.vehicles},
+        )
         config = agent_config(scenario)
         self.agents = {v.id: AgentNode(v.id, scenario, config, keys) for v in scenario.vehicles}
         self.monitor = RunMonitor(scenario)

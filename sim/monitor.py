@@ -27,6 +27,10 @@ class TargetProgress:
     truth_at_appearance: dict[int, tuple[float, float]] = field(default_factory=dict)
     busy_at_appearance: list[int] = field(default_factory=list)
     vehicle_id: int = 0
+    vehicle_ids: list[int] = field(default_factory=list)
+    scheduled_s: dict[int, float] = field(default_factory=dict)  # rendezvous arrival times
+    arrivals_s: dict[int, float] = field(default_factory=dict)
+    arrival_errors_m: dict[int, float] = field(default_factory=dict)
     bids_m: dict[int, float | None] = field(default_factory=dict)
     free_vehicles: list[int] = field(default_factory=list)
     reached_s: float | None = None
@@ -77,9 +81,7 @@ class RunMonitor:
                     p.vehicle_id: (p.x_m, p.y_m) for p in truth.vehicles
                 }
                 progress.busy_at_appearance = sorted(
-                    t.vehicle_id
-                    for t in self.targets.values()
-                    if t.vehicle_id and t.reached_s is None
+                    v for t in self.targets.values() for v in t.vehicle_ids if v not in t.arrivals_s
                 )
                 self.events.append(
                     f"{progress.appeared_s:6.2f} s  target {target.target_id} appears"
@@ -90,30 +92,38 @@ class RunMonitor:
         progress = self.targets.get(state.task_id)
         if (
             progress is None
-            or progress.reached_s is not None
             or state.mode != Mode.ARRIVED
-            or progress.vehicle_id != state.vehicle_id
+            or state.vehicle_id not in progress.vehicle_ids
+            or state.vehicle_id in progress.arrivals_s
             or self.truth is None
         ):
             return
         pose = next((p for p in self.truth.vehicles if p.vehicle_id == state.vehicle_id), None)
         if pose is None:
             return
-        progress.reached_s = state.header.stamp_ns / NS
-        progress.reach_error_m = math.hypot(pose.x_m - progress.x_m, pose.y_m - progress.y_m)
-        progress.travelled_m = (
-            self.travelled_m[state.vehicle_id] - progress.distance_at_assignment_m
-        )
+        arrived_s = state.header.stamp_ns / NS
+        error_m = math.hypot(pose.x_m - progress.x_m, pose.y_m - progress.y_m)
+        progress.arrivals_s[state.vehicle_id] = arrived_s
+        progress.arrival_errors_m[state.vehicle_id] = error_m
         self.events.append(
-            f"{progress.reached_s:6.2f} s  target {progress.target_id} reached by vehicle "
-            f"{state.vehicle_id} (true error {progress.reach_error_m:.3f} m)"
+            f"{arrived_s:6.2f} s  vehicle {state.vehicle_id} at target {progress.target_id} "
+            f"(true error {error_m:.3f} m)"
         )
+        if len(progress.arrivals_s) == len(progress.vehicle_ids):
+            progress.reached_s = max(progress.arrivals_s.values())
+            progress.reach_error_m = max(progress.arrival_errors_m.values())
+            progress.travelled_m = (
+                self.travelled_m[progress.vehicle_id] - progress.distance_at_assignment_m
+            )
+            self.events.append(f"{progress.reached_s:6.2f} s  target {progress.target_id} reached")
 
     def _on_assignment(self, assignment: Assignment) -> None:
         progress = self.targets.get(assignment.target_id)
         if progress is None or not assignment.vehicle_id:
             return
         progress.vehicle_id = assignment.vehicle_id
+        progress.vehicle_ids = list(assignment.vehicle_ids or (assignment.vehicle_id,))
+        progress.scheduled_s = {v: t / NS for v, t in assignment.arrivals_ns.items()}
         progress.free_vehicles = list(assignment.free_vehicles)
         progress.bids_m = {
             v: (c.path_length_m if c.reachable else None) for v, c in assignment.bids.items()
@@ -122,7 +132,7 @@ class RunMonitor:
         progress.distance_at_assignment_m = self.travelled_m.get(assignment.vehicle_id, 0.0)
         self.events.append(
             f"{self.sim_time_s:6.2f} s  target {assignment.target_id} -> vehicle "
-            f"{assignment.vehicle_id} (path {progress.path_length_m or 0:.2f} m)"
+            f"{','.join(map(str, progress.vehicle_ids))} (path {progress.path_length_m or 0:.2f} m)"
         )
 
     # -- verdict ---------------------------------------------------------------------------

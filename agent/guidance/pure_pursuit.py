@@ -4,6 +4,15 @@ A virtual point, the carrot, is placed one lookahead ahead of the vehicle's proj
 path; the vehicle steers on the circular arc through the carrot (curvature 2 sin(alpha) / L).
 Corners are cut by about a lookahead, which is why obstacles are inflated before planning.
 
+Timed carrot (paper Fig. 3): after `schedule(start_s, arrive_s)` the carrot no longer rides one
+lookahead ahead of the vehicle but runs along the path on a timetable, one lookahead ahead of
+s_ref(t) = (L - arrive_tolerance) p(u), u = (t - start_s) / (arrive_s - start_s): p eases in
+from rest over the first EASE_IN fraction of the time, then runs at constant speed, so the
+vehicle enters the arrival circle at arrive_s (a timetable that slowed to rest at the goal would
+enter it early, by an amount that depends on the path length). The speed command is the
+timetable's plus a correction proportional to how far the vehicle is behind; steering stays
+pure pursuit on that carrot. Units on paths of different lengths so arrive together.
+
 Frames and signs: world frame x/y in metres; yaw in radians counter-clockwise from +x; a
 positive turn rate turns left. Outputs are body speed (m/s, >= 0) and turn rate (rad/s).
 """
@@ -19,6 +28,8 @@ import numpy as np
 _FLOOR_SPEED_FRACTION = 0.1
 # Forward search window for the projection, in lookaheads beyond the last progress.
 _FORWARD_WINDOW_LOOKAHEADS = 2.0
+# Timed carrot: fraction of the duration spent accelerating from rest.
+EASE_IN = 0.3
 # Segments shorter than this (metres) are dropped as duplicate vertices.
 _MIN_SEGMENT_M = 1e-9
 
@@ -34,6 +45,7 @@ class PursuitParams:
     10 % of max speed), metres.
     turn_in_place_rad: above this |heading error| to the carrot, stop and turn in place, rad.
     heading_gain: turn rate per radian of heading error when turning in place, 1/s.
+    schedule_gain: timed carrot only: extra speed per metre behind the timetable, 1/s.
     """
 
     lookahead_m: float = 0.3
@@ -43,6 +55,7 @@ class PursuitParams:
     slow_radius_m: float = 0.4
     turn_in_place_rad: float = 1.0
     heading_gain: float = 3.0
+    schedule_gain: float = 1.5
 
 
 @dataclass(frozen=True)
@@ -91,6 +104,34 @@ class PathTracker:
         self._params = params
         self._progress_m = 0.0
         self._arrived = False
+        self._schedule: tuple[float, float] | None = None
+
+    def schedule(self, start_s: float, arrive_s: float) -> None:
+        """Timed carrot: cover the path from start_s to arrive_s (seconds, the caller's clock).
+
+        A duration shorter than `min_travel_time_s` cannot be kept: the vehicle then arrives as
+        early as its speed limit allows (after arrive_s it is guided as an untimed tracker).
+        """
+        if not (math.isfinite(start_s) and math.isfinite(arrive_s)) or arrive_s <= start_s:
+            raise ValueError(f"arrive_s ({arrive_s}) must be after start_s ({start_s})")
+        self._schedule = (start_s, arrive_s)
+
+    def reference(self, now_s: float) -> tuple[float, float]:
+        """(arc length m, speed m/s) of the timetable at now_s; the path's end when untimed."""
+        if self._schedule is None:
+            return self.length_m, 0.0
+        start_s, arrive_s = self._schedule
+        duration_s = arrive_s - start_s
+        u = min(max((now_s - start_s) / duration_s, 0.0), 1.0)
+        span_m = max(self.length_m - self._params.arrive_tolerance_m, 0.0)
+        cruise = 1.0 / (1.0 - EASE_IN / 2.0)  # top speed of p, in path lengths per duration
+        if u < EASE_IN:
+            fraction, rate = cruise * u * u / (2.0 * EASE_IN), cruise * u / EASE_IN
+        else:
+            fraction, rate = cruise * (u - EASE_IN / 2.0), cruise
+        if now_s >= arrive_s:
+            rate = 0.0
+        return span_m * fraction, span_m * rate / duration_s
 
     @property
     def length_m(self) -> float:
@@ -163,8 +204,9 @@ class PathTracker:
             speed = p.max_turn_rate_radps / abs(curvature)
         return speed, turn
 
-    def update(self, x_m: float, y_m: float, yaw_rad: float) -> GuidanceOutput:
-        """Guidance command for a vehicle at (x_m, y_m) metres with heading yaw_rad (CCW)."""
+    def update(self, x_m: float, y_m: float, yaw_rad: float, now_s: float = 0.0) -> GuidanceOutput:
+        """Guidance command for a vehicle at (x_m, y_m) metres with heading yaw_rad (CCW);
+        now_s (seconds) matters only for a timed carrot."""
         s_proj, cross_track_m = self._project(x_m, y_m)
         self._progress_m = s_proj
         remaining_m = self.length_m - s_proj
@@ -177,6 +219,44 @@ class PathTracker:
             self._arrived = True
         if self._arrived:
             return GuidanceOutput(0.0, 0.0, end, cross_track_m, remaining_m, True)
+        if self._schedule is not None and now_s < self._schedule[1]:
+            return self._timed(x_m, y_m, yaw_rad, now_s, s_proj, cross_track_m, remaining_m)
         carrot = self._point_at(s_proj + self._params.lookahead_m)
         speed, turn = self._command(x_m, y_m, yaw_rad, carrot, max(remaining_m, end_distance_m))
         return GuidanceOutput(speed, turn, carrot, cross_track_m, remaining_m, False)
+
+    def _timed(
+        self,
+        x_m: float,
+        y_m: float,
+        yaw_rad: float,
+        now_s: float,
+        s_proj: float,
+        cross_track_m: float,
+        remaining_m: float,
+    ) -> GuidanceOutput:
+        """The timed carrot: steer on the timetable's carrot, speed from the timetable."""
+        p = self._params
+        s_ref, speed_ref = self.reference(now_s)
+        carrot = self._point_at(max(s_ref, s_proj) + p.lookahead_m)
+        dx_m, dy_m = carrot[0] - x_m, carrot[1] - y_m
+        distance_m = math.hypot(dx_m, dy_m)
+        alpha = _wrap_angle(math.atan2(dy_m, dx_m) - yaw_rad) if distance_m > 0 else 0.0
+        if abs(alpha) > p.turn_in_place_rad:
+            turn = min(max(p.heading_gain * alpha, -p.max_turn_rate_radps), p.max_turn_rate_radps)
+            return GuidanceOutput(0.0, turn, carrot, cross_track_m, remaining_m, False)
+        speed = min(max(speed_ref + p.schedule_gain * (s_ref - s_proj), 0.0), p.max_speed_mps)
+        curvature = 2.0 * math.sin(alpha) / distance_m if distance_m > 0 else 0.0
+        turn = speed * curvature
+        if abs(turn) > p.max_turn_rate_radps:
+            turn = math.copysign(p.max_turn_rate_radps, turn)
+            speed = p.max_turn_rate_radps / abs(curvature)
+        return GuidanceOutput(speed, turn, carrot, cross_track_m, remaining_m, False)
+
+
+def min_travel_time_s(length_m: float, initial_turn_rad: float, params: PursuitParams) -> float:
+    """Shortest duration a timed carrot can keep on a path of length_m (metres) when the
+    vehicle must first turn by initial_turn_rad: the timetable's top speed L / (T (1 - EASE_IN/2))
+    must stay under the speed limit with a 10 % reserve for catching up."""
+    turning_s = abs(initial_turn_rad) / params.max_turn_rate_radps
+    return turning_s + length_m / ((1.0 - EASE_IN / 2.0) * 0.9 * params.max_speed_mps)

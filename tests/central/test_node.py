@@ -148,3 +148,31 @@ def test_status_lists_vehicles_and_targets(node: CentralNode) -> None:
     status = node.status()
     assert [v.vehicle_id for v in status.vehicles] == [1, 2, 3]
     assert [(t.target_id, t.status) for t in status.targets] == [("T1", "bidding")]
+
+
+def test_a_rendezvous_sends_k_units_with_one_arrival_time() -> None:
+    from messages.scenario import TargetSpec
+
+    spec = TargetSpec(id="R", x_m=1.0, y_m=2.0, units=2)
+    central = CentralNode(CentralConfig(rendezvous_margin_s=1.0), KEYS, (spec,))
+    for vid in (1, 2, 3):
+        central.on_alive(vid, True)
+        central.handle(0.0, state(vid))
+    requests = of_type(central.handle(0.0, sighting("R", t_ns=4 * 10**9)), BidRequest)
+    round_id = requests[0][1].round_id
+    out: list[tuple[str, Any]] = []
+    for vid, length, travel in ((1, 5.0, 12.0), (2, 3.0, 9.0), (3, 9.0, 30.0)):
+        cost = BidCost(target_id="R", reachable=True, path_length_m=length, min_travel_s=travel)
+        out += central.handle(
+            0.1,
+            Bid(header=header(), vehicle_id=vid, round_id=round_id, available=True, costs=(cost,)),
+        )
+    gotos = {m.vehicle_id: m for _, m in of_type(out, GoTo)}
+    assert set(gotos) == {1, 2}
+    arrive = 4 * 10**9 + int(13.0 * 1e9)  # seen at 4 s, slowest chosen needs 12 s, margin 1 s
+    assert {g.arrive_at_ns for g in gotos.values()} == {arrive}
+    central.handle(1.0, state(1, Mode.ARRIVED, "R", stamp_ns=arrive))
+    assert central.targets["R"].status == "assigned"  # one of two is there
+    central.handle(1.0, state(2, Mode.ARRIVED, "R", stamp_ns=arrive + 10**8))
+    assert central.targets["R"].status == "reached"
+    assert central.targets["R"].reached_ns == arrive + 10**8

@@ -52,3 +52,25 @@ def test_a_busy_unit_is_not_used(run: tuple[BatchRun, RunMonitor]) -> None:
     units = [t.vehicle_id for t in monitor.targets.values()]
     assert len(set(units)) == len(units)  # the three targets overlap in time: three units
     assert monitor.targets["T3"].busy_at_appearance == sorted(units[:2])
+
+
+def test_a_staggered_rendezvous_arrives_in_priority_order() -> None:
+    import msgspec
+
+    scenario, _ = load_scenario(DEFAULT.parent / "rendezvous.toml")
+    vehicles = tuple(
+        msgspec.structs.replace(v, priority=p)
+        for v, p in zip(scenario.vehicles, (0, 2, 1), strict=True)
+    )
+    targets = tuple(msgspec.structs.replace(t, stagger_s=3.0) for t in scenario.targets)
+    scenario = msgspec.structs.replace(scenario, vehicles=vehicles, targets=targets)
+    monitor = BatchRun(scenario).run()
+    (target,) = monitor.targets.values()
+    assert monitor.success
+    order = sorted(target.arrivals_s, key=target.arrivals_s.__getitem__)
+    assert order == [2, 3, 1]
+    times = [target.arrivals_s[v] for v in order]
+    assert times[1] - times[0] == pytest.approx(3.0, abs=0.2)
+    assert times[2] - times[1] == pytest.approx(3.0, abs=0.2)
+    for vehicle, arrived in target.arrivals_s.items():
+        assert arrived == pytest.approx(target.scheduled_s[vehicle], abs=0.2)

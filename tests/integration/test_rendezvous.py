@@ -1,0 +1,47 @@
+"""Rendezvous across real processes (lockstep): three units at different distances reach a
+target together, at the time central fixed."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from tests.integration.conftest import ROOT, read_summary
+
+pytestmark = pytest.mark.integration
+SCENARIO = ROOT / "sim" / "scenarios" / "rendezvous.toml"
+
+
+def test_three_units_arrive_together_on_time(tmp_path_factory: pytest.TempPathFactory) -> None:
+    runs = tmp_path_factory.mktemp("runs")
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "central.cli",
+            "up",
+            str(SCENARIO),
+            "--quiet",
+            "--runs-dir",
+            str(runs),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=240,
+        start_new_session=True,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    (run_dir,) = [p for p in runs.iterdir() if p.is_dir() and not p.is_symlink()]
+    (target,) = read_summary(run_dir)["targets"]
+    assert sorted(target["vehicle_ids"]) == [1, 2, 3]
+    arrivals = {int(v): t for v, t in target["arrivals_s"].items()}
+    scheduled = {int(v): t for v, t in target["scheduled_s"].items()}
+    lengths = sorted(target["bids_m"].values())
+    assert lengths[-1] - lengths[0] > 1.5, "the units must start at clearly different distances"
+    assert max(arrivals.values()) - min(arrivals.values()) <= 0.2
+    for vehicle, arrived in arrivals.items():
+        assert abs(arrived - scheduled[vehicle]) <= 0.2
+    assert max(target["arrival_errors_m"].values()) <= 0.2
