@@ -19,6 +19,7 @@ from agent.estimation.kalman import EstimatorParams, PoseEstimator
 from agent.guidance.pure_pursuit import GuidanceOutput, PathTracker, min_travel_time_s
 from agent.planning.astar import PlanStatus, WorldPath, plan_path
 from agent.planning.grid import GridSpec, OccupancyGrid
+from agent.planning.incremental import IncrementalPlanner
 from messages.central import BidRequest
 from messages.command import GoTo, Hold, Land
 from messages.header import Stamper
@@ -74,6 +75,7 @@ class AgentNode:
         self.wheels = WheelSpeedController(self.config.wheel_pi, vp.max_wheel_speed_radps)
         self.stamper = Stamper(f"agent/{self.vehicle_id}")
         self.tracker: PathTracker | None = None
+        self.replanner: IncrementalPlanner | None = None
         self.guidance: GuidanceOutput | None = None
         self.last_stamp_ns: int | None = None
         self.last_state_ns = -(10**18)
@@ -134,10 +136,12 @@ class AgentNode:
             if capture_ns > self._last_fix_ns:
                 self.estimator.update_position(x, y)
                 self._last_fix_ns = capture_ns
-        if reading.range_hits_xy and self.grid.add_obstacle_points(
-            reading.range_hits_xy, self.inflation_m
-        ):
-            self._replan_if_blocked()
+        if reading.range_hits_xy:
+            changed = self.grid.add_obstacle_points(reading.range_hits_xy, self.inflation_m)
+            if changed.size:
+                if self.replanner is not None:
+                    self.replanner.add_obstacles([(int(r), int(c)) for r, c in changed])
+                self._replan_if_blocked()
 
     # -- planning --------------------------------------------------------------------------
     def _position(self) -> tuple[float, float]:
@@ -153,7 +157,11 @@ class AgentNode:
         if not self._path_blocked(self.path_xy):
             return
         self.replans += 1
-        self._follow(self._plan(self.goal_xy))
+        search = None
+        if self.replanner is not None:
+            replanner = self.replanner
+            search = lambda start, _goal: replanner.plan(start)  # noqa: E731 - goal is fixed
+        self._follow(plan_path(self.grid, self._position(), self.goal_xy, search=search))
 
     def _path_blocked(self, points_xy: np.ndarray) -> bool:
         spec = self.grid.spec
@@ -173,9 +181,24 @@ class AgentNode:
                         return True
         return False
 
+    def _path_clear(self, points_xy: np.ndarray) -> bool:
+        """True when no inflated cell lies on the polyline, beyond the vehicle's own cell."""
+        spec = self.grid.spec
+        steps = np.hypot(*np.diff(points_xy, axis=0).T)
+        per_segment = np.maximum(2, np.ceil(steps / (spec.cell_m / 2)).astype(int) + 1)
+        t = np.concatenate([np.linspace(0.0, 1.0, n) for n in per_segment])
+        start = np.repeat(points_xy[:-1], per_segment, axis=0)
+        end = np.repeat(points_xy[1:], per_segment, axis=0)
+        sampled = start + t[:, None] * (end - start)
+        cols = np.floor((sampled[:, 0] - spec.origin_x_m) / spec.cell_m).astype(int)
+        rows = np.floor((sampled[:, 1] - spec.origin_y_m) / spec.cell_m).astype(int)
+        away = (rows != rows[0]) | (cols != cols[0])
+        inside = (rows >= 0) & (rows < spec.rows) & (cols >= 0) & (cols < spec.cols)
+        return not bool(np.any(self.grid.inflated[rows[away & inside], cols[away & inside]]))
+
     def _follow(self, path: WorldPath) -> None:
         if path.status is PlanStatus.OK:
-            self.tracker = PathTracker(path.points_xy, self.config.pursuit)
+            self.tracker = PathTracker(path.points_xy, self.config.pursuit, self._path_clear)
             now_s = (self.last_stamp_ns or 0) / NS
             if self.arrive_at_s is not None and self.arrive_at_s > now_s:
                 self.tracker.schedule(now_s, self.arrive_at_s)  # a rendezvous: a timed carrot
@@ -232,14 +255,25 @@ class AgentNode:
                 self.goal_xy = (command.x_m, command.y_m)
                 self.arrive_at_s = command.arrive_at_ns / NS if command.arrive_at_ns else None
                 self._follow(self._path_for(command))
+                self.replanner = self._replanner_for(self.goal_xy)
             case Hold():
                 self.mode = Mode.HOLDING
                 self.tracker = None
+                self.replanner = None
             case Land():
                 self.mode = Mode.LANDED
                 self.tracker = None
+                self.replanner = None
                 self.task_id = ""
                 self.goal_xy = None
+
+    def _replanner_for(self, goal_xy: tuple[float, float]) -> IncrementalPlanner | None:
+        """A replanner toward the task's goal: when the range sensor finds an obstacle on
+        the path, it repairs its search tree instead of searching afresh (paper II.B's
+        brute-force replanning, made incremental)."""
+        if self.mode != Mode.GOING:
+            return None
+        return IncrementalPlanner(self.grid.inflated, self.grid.spec.world_to_cell(*goal_xy))
 
     def _path_for(self, command: GoTo) -> WorldPath:
         cached = self._bid_paths.pop(command.target_id, None)

@@ -49,10 +49,13 @@ class World:
 
 
 def _boundary_points(box: Box, step_m: float) -> list[tuple[float, float]]:
-    xs = np.arange(box.xmin_m, box.xmax_m + step_m / 2, step_m)
-    ys = np.arange(box.ymin_m, box.ymax_m + step_m / 2, step_m)
-    points = [(float(x), box.ymin_m) for x in xs] + [(float(x), box.ymax_m) for x in xs]
-    points += [(box.xmin_m, float(y)) for y in ys[1:-1]] + [
-        (box.xmax_m, float(y)) for y in ys[1:-1]
-    ]
+    """Points on the box's surface every step_m, 1 mm inside it: a range return lies on the
+    obstacle, so the cell that contains it is the obstacle's, not its free neighbour's."""
+    inset = 1e-3
+    xmin, xmax = box.xmin_m + inset, box.xmax_m - inset
+    ymin, ymax = box.ymin_m + inset, box.ymax_m - inset
+    xs = np.clip(np.arange(box.xmin_m, box.xmax_m + step_m / 2, step_m), xmin, xmax)
+    ys = np.clip(np.arange(box.ymin_m, box.ymax_m + step_m / 2, step_m), ymin, ymax)
+    points = [(float(x), ymin) for x in xs] + [(float(x), ymax) for x in xs]
+    points += [(xmin, float(y)) for y in ys[1:-1]] + [(xmax, float(y)) for y in ys[1:-1]]
     return points

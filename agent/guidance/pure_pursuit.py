@@ -20,6 +20,7 @@ positive turn rate turns left. Outputs are body speed (m/s, >= 0) and turn rate 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,6 +29,8 @@ import numpy as np
 _FLOOR_SPEED_FRACTION = 0.1
 # Forward search window for the projection, in lookaheads beyond the last progress.
 _FORWARD_WINDOW_LOOKAHEADS = 2.0
+# A carrot out of clear sight is pulled back by lookahead / this, step by step.
+_CARROT_PULL_STEPS = 6
 # Timed carrot: fraction of the duration spent accelerating from rest.
 EASE_IN = 0.3
 # Segments shorter than this (metres) are dropped as duplicate vertices.
@@ -83,13 +86,22 @@ def _wrap_angle(angle_rad: float) -> float:
     return -math.pi if wrapped >= math.pi else wrapped
 
 
+PathClear = Callable[[np.ndarray], bool]
+"""is_clear(points_xy): True when the polyline (N, 2), metres, crosses no inflated cell."""
+
+
 class PathTracker:
     """Follows one polyline path in order with pure pursuit; make a new tracker per path.
 
     points_xy: (N, 2) vertices in metres, world frame, N >= 1; repeated vertices are ignored.
+    is_clear: optional map check. When given, the carrot is pulled back along the path until
+    the pursuit arc from the vehicle to it is clear, so a corner is cut smoothly but never
+    into an inflated obstacle.
     """
 
-    def __init__(self, points_xy: np.ndarray, params: PursuitParams) -> None:
+    def __init__(
+        self, points_xy: np.ndarray, params: PursuitParams, is_clear: PathClear | None = None
+    ) -> None:
         points = np.asarray(points_xy, dtype=float)
         if points.ndim != 2 or points.shape[1] != 2 or points.shape[0] < 1:
             raise ValueError(f"points_xy must have shape (N, 2) with N >= 1, got {points.shape}")
@@ -102,6 +114,7 @@ class PathTracker:
         # Arc length at each vertex, metres.
         self._vertex_s = np.concatenate([[0.0], np.cumsum(self._segment_m)])
         self._params = params
+        self._is_clear = is_clear
         self._progress_m = 0.0
         self._arrived = False
         self._schedule: tuple[float, float] | None = None
@@ -148,6 +161,22 @@ class PathTracker:
         fraction = (s_m - self._vertex_s[index]) / self._segment_m[index]
         point = self._points[index] + fraction * (self._points[index + 1] - self._points[index])
         return float(point[0]), float(point[1])
+
+    def _carrot(
+        self, x_m: float, y_m: float, yaw_rad: float, s_proj: float, s_carrot: float
+    ) -> tuple[float, float]:
+        """The carrot at arc length s_carrot, pulled back towards s_proj until the arc that
+        the vehicle would drive to it is clear."""
+        carrot = self._point_at(s_carrot)
+        if self._is_clear is None:
+            return carrot
+        step_m = self._params.lookahead_m / _CARROT_PULL_STEPS
+        while s_carrot - step_m > s_proj and not self._is_clear(
+            pursuit_arc(x_m, y_m, yaw_rad, carrot)
+        ):
+            s_carrot -= step_m
+            carrot = self._point_at(s_carrot)
+        return carrot
 
     def _project(self, x_m: float, y_m: float) -> tuple[float, float]:
         """(arc length, distance) of the nearest path point within the search window, metres.
@@ -221,7 +250,7 @@ class PathTracker:
             return GuidanceOutput(0.0, 0.0, end, cross_track_m, remaining_m, True)
         if self._schedule is not None and now_s < self._schedule[1]:
             return self._timed(x_m, y_m, yaw_rad, now_s, s_proj, cross_track_m, remaining_m)
-        carrot = self._point_at(s_proj + self._params.lookahead_m)
+        carrot = self._carrot(x_m, y_m, yaw_rad, s_proj, s_proj + self._params.lookahead_m)
         speed, turn = self._command(x_m, y_m, yaw_rad, carrot, max(remaining_m, end_distance_m))
         return GuidanceOutput(speed, turn, carrot, cross_track_m, remaining_m, False)
 
@@ -238,7 +267,7 @@ class PathTracker:
         """The timed carrot: steer on the timetable's carrot, speed from the timetable."""
         p = self._params
         s_ref, speed_ref = self.reference(now_s)
-        carrot = self._point_at(max(s_ref, s_proj) + p.lookahead_m)
+        carrot = self._carrot(x_m, y_m, yaw_rad, s_proj, max(s_ref, s_proj) + p.lookahead_m)
         dx_m, dy_m = carrot[0] - x_m, carrot[1] - y_m
         distance_m = math.hypot(dx_m, dy_m)
         alpha = _wrap_angle(math.atan2(dy_m, dx_m) - yaw_rad) if distance_m > 0 else 0.0
@@ -252,6 +281,27 @@ class PathTracker:
             turn = math.copysign(p.max_turn_rate_radps, turn)
             speed = p.max_turn_rate_radps / abs(curvature)
         return GuidanceOutput(speed, turn, carrot, cross_track_m, remaining_m, False)
+
+
+def pursuit_arc(
+    x_m: float, y_m: float, yaw_rad: float, carrot: tuple[float, float], samples: int = 12
+) -> np.ndarray:
+    """Points (samples + 1, 2), metres, of the circular arc from the vehicle, tangent to its
+    heading, to the carrot: what pure pursuit drives. The chord when the carrot is ahead or
+    behind on the heading line."""
+    dx_m, dy_m = carrot[0] - x_m, carrot[1] - y_m
+    distance_m = math.hypot(dx_m, dy_m)
+    alpha = _wrap_angle(math.atan2(dy_m, dx_m) - yaw_rad) if distance_m > 0 else 0.0
+    t = np.linspace(0.0, 1.0, samples + 1)
+    if abs(math.sin(alpha)) < 1e-6 or abs(alpha) > math.pi / 2:
+        return np.column_stack([x_m + t * dx_m, y_m + t * dy_m])  # straight (or a turn in place)
+    radius_m = distance_m / (2.0 * math.sin(alpha))  # signed: > 0 turns left
+    sweep = 2.0 * alpha * t
+    forward, left = radius_m * np.sin(sweep), radius_m * (1.0 - np.cos(sweep))
+    cos_yaw, sin_yaw = math.cos(yaw_rad), math.sin(yaw_rad)
+    return np.column_stack(
+        [x_m + forward * cos_yaw - left * sin_yaw, y_m + forward * sin_yaw + left * cos_yaw]
+    )
 
 
 def min_travel_time_s(length_m: float, initial_turn_rad: float, params: PursuitParams) -> float:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import enum
 import heapq
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -202,15 +203,21 @@ def _world_failed(status: PlanStatus, expanded: int = 0) -> WorldPath:
     return WorldPath(status, np.zeros((0, 2)), math.inf, expanded)
 
 
+CellSearch = Callable[[tuple[int, int], tuple[int, int]], GridPath]
+"""search(start_cell, goal_cell) -> GridPath on the grid's inflated map."""
+
+
 def plan_path(
     grid: OccupancyGrid,
     start_xy: tuple[float, float],
     goal_xy: tuple[float, float],
     snap_radius_m: float = 0.5,
+    search: CellSearch | None = None,
 ) -> WorldPath:
     """Shortest collision-free polyline (metres, world frame) on grid.inflated.
 
-    The search is jump point search (jps.py, same graph and lengths as astar_grid, compiled).
+    The search is jump point search (jps.py, same graph and lengths as astar_grid, compiled)
+    unless `search` is given (an incremental replanner, say).
     A start inside the inflation margin (a vehicle may sit there) is snapped to the nearest
     free cell centre within snap_radius_m; the path then leaves from start_xy towards that
     centre. A goal in a blocked cell of grid.inflated gives GOAL_BLOCKED. The polyline is the
@@ -230,7 +237,7 @@ def plan_path(
         start_cell = snap_cell
     if grid.inflated[goal_cell]:
         return _world_failed(PlanStatus.GOAL_BLOCKED)
-    cell_path = grid.planner().search(start_cell, goal_cell)
+    cell_path = (search or grid.planner().search)(start_cell, goal_cell)
     if cell_path.status is not PlanStatus.OK:
         return _world_failed(cell_path.status, cell_path.expanded)
     centres = [spec.cell_to_world(row, col) for row, col in _corner_cells(cell_path.cells)]

@@ -169,8 +169,9 @@ class OccupancyGrid:
 
     def add_obstacle_points(
         self, points_xy: Sequence[tuple[float, float]], inflation_radius_m: float
-    ) -> bool:
-        """Mark the cells containing world points (metres) as blocked; True if any cell is new.
+    ) -> np.ndarray:
+        """Mark the cells containing world points (metres) as blocked; returns the cells of
+        `inflated` that became blocked, (k, 2) of (row, col), empty when nothing changed.
 
         Points outside the grid are ignored. ``inflated`` is updated incrementally by stamping
         a disc of inflation_radius_m around each new cell, which equals a full re-inflation
@@ -179,16 +180,20 @@ class OccupancyGrid:
         cells = [self.spec.world_to_cell(x_m, y_m) for x_m, y_m in points_xy]
         inside = [(row, col) for row, col in cells if self.spec.in_bounds(row, col)]
         if not inside:
-            return False
+            return np.zeros((0, 2), dtype=np.intp)
         index = np.array(inside, dtype=np.intp)
         new_cells = index[~self.blocked[index[:, 0], index[:, 1]]]
         if new_cells.size == 0:
-            return False
+            return np.zeros((0, 2), dtype=np.intp)
         self.blocked[new_cells[:, 0], new_cells[:, 1]] = True
         disc = _disc_offsets(inflation_radius_m, self.spec.cell_m)
         stamped = (new_cells[:, np.newaxis, :] + disc[np.newaxis, :, :]).reshape(-1, 2)
         rows, cols = stamped[:, 0], stamped[:, 1]
         keep = (rows >= 0) & (rows < self.spec.rows) & (cols >= 0) & (cols < self.spec.cols)
-        self.inflated[rows[keep], cols[keep]] = True
-        self._planner = None
-        return True
+        rows, cols = rows[keep], cols[keep]
+        fresh = ~self.inflated[rows, cols]
+        changed = np.unique(np.column_stack([rows[fresh], cols[fresh]]), axis=0)
+        self.inflated[rows, cols] = True
+        if changed.size:
+            self._planner = None
+        return changed

@@ -114,11 +114,11 @@ def test_add_obstacle_points_matches_full_inflation() -> None:
     rng = np.random.default_rng(7)
     grid = OccupancyGrid.from_boxes(SPEC, [(0.0, 2.5, 0.3, 3.0)], inflation_radius_m=0.15)
     points = [tuple(p) for p in rng.uniform([-1.0, 2.0], [2.0, 4.0], size=(15, 2))]
-    assert grid.add_obstacle_points(points, inflation_radius_m=0.15)
+    assert grid.add_obstacle_points(points, inflation_radius_m=0.15).size > 0
     np.testing.assert_array_equal(grid.inflated, inflate_obstacles(grid.blocked, 0.15, 0.1))
     for x_m, y_m in points:
         assert grid.blocked[SPEC.world_to_cell(x_m, y_m)]
     before = grid.inflated.copy()
     # Known cells and points off the map change nothing.
-    assert not grid.add_obstacle_points(points[:3] + [(50.0, 50.0)], inflation_radius_m=0.15)
+    assert grid.add_obstacle_points(points[:3] + [(50.0, 50.0)], inflation_radius_m=0.15).size == 0
     np.testing.assert_array_equal(grid.inflated, before)

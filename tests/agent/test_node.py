@@ -4,25 +4,19 @@ obstacle that only its range sensor sees."""
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import msgspec
 import numpy as np
 import pytest
 
-from agent.config import agent_config
-from agent.node import AgentNode
 from messages.central import BidRequest, TargetInfo
 from messages.command import GoTo, Hold, Land
 from messages.header import Header
-from messages.keys import Keys
 from messages.scenario import Scenario
-from messages.sim import Actuation, CameraFrame, Sensors
-from messages.vehicle import Bid, Mode, VehicleState
-from sim.config import sim_config
-from sim.node import SimNode
+from messages.sim import Actuation
+from messages.vehicle import Bid, Mode
+from tests.agent.loop import Loop
 
-KEYS = Keys("t")
 H = Header(stamp_ns=0, sender="central/0", seq=0)
 
 
@@ -42,32 +36,6 @@ def corridor(unknown_wall: bool) -> Scenario:
         },
         Scenario,
     )
-
-
-class Loop:
-    """One agent and the sim, stepped together tick by tick."""
-
-    def __init__(self, scenario: Scenario) -> None:
-        self.sim = SimNode(scenario, sim_config(scenario), KEYS, np.random.default_rng(1))
-        self.agent = AgentNode(1, scenario, agent_config(scenario), KEYS)
-        self.extra: list[Any] = []
-        self.states: list[VehicleState] = []
-
-    def step(self) -> list[tuple[str, Any]]:
-        inbox = [m for _, m in self.sim.outputs() if isinstance(m, Sensors | CameraFrame)]
-        out = self.agent.step(self.extra + inbox)
-        self.extra = []
-        self.states += [m for _, m in out if isinstance(m, VehicleState)]
-        self.sim.advance({m.vehicle_id: m for _, m in out if isinstance(m, Actuation)})
-        return out
-
-    def run_until(self, done: Any, max_s: float) -> None:
-        while self.sim.time_s < max_s and not done():
-            self.step()
-
-    def true_xy(self) -> tuple[float, float]:
-        state = self.sim.vehicles[1].state
-        return state.x_m, state.y_m
 
 
 def goto(command_id: int, x: float, y: float) -> GoTo:
@@ -163,3 +131,23 @@ def test_an_unseen_wall_is_mapped_and_driven_around() -> None:
     assert math.dist(loop.true_xy(), (5.0, 1.5)) < 0.06
     assert loop.sim.truth().collisions == 0
     assert loop.agent.grid.blocked.sum() > 0  # the wall is in the agent's map now
+
+
+def test_the_replan_is_incremental_and_optimal_on_the_new_map() -> None:
+    from tests.oracles import dijkstra_lengths
+
+    loop = Loop(corridor(True))
+    loop.extra = [goto(1, 5.0, 1.5)]
+    loop.step()
+    replanner = loop.agent.replanner
+    assert replanner is not None
+    while loop.agent.replans == 0 and loop.sim.time_s < 30.0:
+        loop.step()
+    assert loop.agent.replans == 1
+    grid = loop.agent.grid
+    np.testing.assert_array_equal(replanner.blocked, grid.inflated)
+    start = grid.spec.world_to_cell(*loop.agent._position())
+    repaired = replanner.plan(start)
+    expected = dijkstra_lengths(grid.inflated, start)[grid.spec.world_to_cell(5.0, 1.5)]
+    assert repaired.length_cells == pytest.approx(expected, rel=1e-9)
+    assert repaired.expanded == 0  # the replan already closed this start: nothing new to do

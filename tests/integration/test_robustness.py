@@ -96,13 +96,13 @@ def test_every_process_survives_bad_input(processes: Processes, tmp_path: Path) 
 def _check_status_cli(endpoint: str, fleet: str) -> None:
     """`swarm status` against the running swarm, as JSON and as tables."""
     base = [sys.executable, "-m", "central.cli", "status", "--connect", endpoint, "--fleet", fleet]
-    result = subprocess.run([*base, "--json"], cwd=ROOT, capture_output=True, text=True,
-                            timeout=30)
+    result = subprocess.run([*base, "--json"], cwd=ROOT, capture_output=True, text=True, timeout=30)
     assert result.returncode == 0, result.stderr
     status = json.loads(result.stdout)
     assert sorted(v["vehicle_id"] for v in status["vehicles"]) == [1, 2, 3, 4]
     table = subprocess.run(base, cwd=ROOT, capture_output=True, text=True, timeout=30)
     assert table.returncode == 0 and "vehicles" in table.stdout and "targets" in table.stdout
-    wrong = subprocess.run([*base[:-1], "nobody"], cwd=ROOT, capture_output=True, text=True,
-                           timeout=30)
+    wrong = subprocess.run(
+        [*base[:-1], "nobody"], cwd=ROOT, capture_output=True, text=True, timeout=30
+    )
     assert wrong.returncode == 1 and "did not answer" in wrong.stderr
