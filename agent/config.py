@@ -8,6 +8,7 @@ import msgspec
 
 from agent.control.pi import PIGains
 from agent.guidance.pure_pursuit import PursuitParams
+from agent.health.diagnosis import DiagnosisParams
 from messages.scenario import Scenario, convert_section
 
 Positive = Annotated[float, msgspec.Meta(gt=0)]
@@ -19,6 +20,9 @@ class AgentConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fiel
     inflation_margin_m: clearance added to the body radius when inflating obstacles.
     wheel_speed_std_radps / camera_std_m: the noise the estimator assumes.
     state_rate_hz: how often VehicleState is published (also on every mode change).
+    diagnosis: self-diagnosis thresholds and times (agent.health.diagnosis).
+    central_timeout_s: failsafe: central gone this long (sim time) -> finish the current
+        target, then hold.
     """
 
     pursuit: PursuitParams = PursuitParams()
@@ -27,6 +31,8 @@ class AgentConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fiel
     wheel_speed_std_radps: Positive = 0.1
     camera_std_m: Positive = 0.01
     state_rate_hz: Positive = 10.0
+    central_timeout_s: Positive = 5.0
+    diagnosis: DiagnosisParams = DiagnosisParams()
 
 
 def agent_config(scenario: Scenario, text: str = "", source: str = "<scenario>") -> AgentConfig:

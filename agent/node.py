@@ -15,30 +15,49 @@ import numpy as np
 
 from agent.config import AgentConfig
 from agent.control.pi import WheelSpeedController
-from agent.estimation.kalman import EstimatorParams, PoseEstimator
+from agent.estimation.wheel_ekf import WheelEKF, WheelEKFParams
 from agent.guidance.pure_pursuit import GuidanceOutput, PathTracker, min_travel_time_s
+from agent.health.diagnosis import Diagnoser, Diagnosis
 from agent.planning.astar import PlanStatus, WorldPath, plan_path
-from agent.planning.grid import GridSpec, OccupancyGrid
+from agent.planning.grid import OccupancyGrid, scenario_grid
 from agent.planning.incremental import IncrementalPlanner
 from messages.central import BidRequest
-from messages.command import GoTo, Hold, Land
+from messages.command import FollowRoute, GoTo, Hold, Land, Release, RouteStop
 from messages.header import Stamper
 from messages.keys import Keys
 from messages.scenario import Scenario, find_vehicle
 from messages.sim import Actuation, CameraFrame, Sensors
-from messages.vehicle import Bid, BidCost, Mode, VehicleState
-from sim.vehicles.diffdrive import body_to_wheels
+from messages.vehicle import (
+    Bid,
+    BidCost,
+    Health,
+    HealthLevel,
+    Mode,
+    PathPlan,
+    VehicleState,
+)
 
 NS = 1_000_000_000
 FREE_MODES = (Mode.IDLE, Mode.ARRIVED)
+HEALTH_PERIOD_NS = NS  # Health at 1 Hz, and at once on every change
+RELOCALISE_NIS = 400.0  # a camera fix this inconsistent restarts the filter at the fix
+RADIUS_CONFIDENT = 0.02  # a learned radius is judged once its std is below 2 % of nominal
+BIDDING_MODES = (Mode.IDLE, Mode.ARRIVED, Mode.GOING, Mode.BLOCKED)
 REUSE_BID_PATH_M = 0.05  # a bid's path is reused by the GoTo if the vehicle moved less than this
+
+
+def wheel_setpoints(
+    speed_mps: float, turn_rate_radps: float, radii_m: tuple[float, float], axle_length_m: float
+) -> tuple[float, float]:
+    """Wheel speeds (rad/s) for a body speed and turn rate, with the wheels' learned radii:
+    inverse of eq. 1-2, so that a wheel found 1.5x larger is driven 1.5x slower."""
+    half = 0.5 * turn_rate_radps * axle_length_m
+    return (speed_mps - half) / radii_m[0], (speed_mps + half) / radii_m[1]
 
 
 def build_grid(scenario: Scenario, inflation_radius_m: float) -> OccupancyGrid:
     """The agent's prior map: the scenario's known obstacles, inflated."""
-    spec = GridSpec.covering(scenario.map.width_m, scenario.map.height_m, scenario.map.cell_m)
-    boxes = [(b.xmin_m, b.ymin_m, b.xmax_m, b.ymax_m) for b in scenario.map.obstacles if b.known]
-    return OccupancyGrid.from_boxes(spec, boxes, inflation_radius_m)
+    return scenario_grid(scenario.map, inflation_radius_m)
 
 
 @dataclass
@@ -54,6 +73,9 @@ class AgentNode:
     distance_travelled_m: float = 0.0
     replans: int = 0
     arrive_at_s: float | None = None  # the rendezvous time of the current task (sim s)
+    central_lost_ns: int | None = None  # when central's token went (sim time), None if up
+    route: list[RouteStop] = field(default_factory=list)  # the current stop first
+    visited: list[str] = field(default_factory=list)
     _bid_paths: dict[str, tuple[tuple[float, float], WorldPath]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -61,35 +83,37 @@ class AgentNode:
         vp = self.scenario.vehicle
         self.inflation_m = vp.body_radius_m + self.config.inflation_margin_m
         self.grid = build_grid(self.scenario, self.inflation_m)
-        self.estimator = PoseEstimator(
-            start.x_m,
-            start.y_m,
-            start.yaw_rad,
-            EstimatorParams(
-                wheel_radius_m=vp.wheel_radius_m,
-                axle_length_m=vp.axle_length_m,
-                wheel_speed_std_radps=self.config.wheel_speed_std_radps,
-                camera_std_m=self.config.camera_std_m,
-            ),
+        self._estimator_params = WheelEKFParams(
+            wheel_radius_m=vp.wheel_radius_m,
+            axle_length_m=vp.axle_length_m,
+            wheel_speed_std_radps=self.config.wheel_speed_std_radps,
+            camera_std_m=self.config.camera_std_m,
         )
+        self.estimator = WheelEKF(start.x_m, start.y_m, start.yaw_rad, self._estimator_params)
+        self.relocalisations = 0
         self.wheels = WheelSpeedController(self.config.wheel_pi, vp.max_wheel_speed_radps)
         self.stamper = Stamper(f"agent/{self.vehicle_id}")
+        self.diagnoser = Diagnoser(self.config.diagnosis)
+        self.health = Diagnosis(level="ok", faults=())
+        self.last_health_ns = -(10**18)
         self.tracker: PathTracker | None = None
         self.replanner: IncrementalPlanner | None = None
         self.guidance: GuidanceOutput | None = None
         self.last_stamp_ns: int | None = None
         self.last_state_ns = -(10**18)
         self._fixes: list[tuple[int, float, float]] = []
-        self._last_fix_ns = -1
+        self.last_nis: float | None = None  # of the newest camera fix fused (diagnosis)
         self._state_period_ns = int(NS / self.config.state_rate_hz)
         self._dt_s = 0.05  # until two Sensors have given the real tick length
         self.path_xy: np.ndarray = np.zeros((0, 2))
+        self._new_path = False  # publish it with the next outputs
 
     # -- the step --------------------------------------------------------------------------
     def step(self, inbox: list[Any]) -> list[tuple[str, Any]]:
         """Handle everything that arrived; on Sensors, estimate, guide and actuate."""
         out: list[tuple[str, Any]] = []
-        mode_before = self.mode
+        mode_before, visited_before = self.mode, len(self.visited)
+        health_before = (self.health.level, self.health.codes)
         sensors: list[Sensors] = []
         for message in inbox:
             match message:
@@ -97,7 +121,9 @@ class AgentNode:
                     sensors.append(message)
                 case CameraFrame():
                     self._store_fix(message)
-                case GoTo() | Hold() | Land() if message.vehicle_id == self.vehicle_id:
+                case GoTo() | Hold() | Land() | FollowRoute() | Release() if (
+                    message.vehicle_id == self.vehicle_id
+                ):
                     self._apply_command(message)
                 case BidRequest():
                     out.append(self._bid(message))
@@ -107,7 +133,28 @@ class AgentNode:
             out.append(self._act(sensors[-1]))
         stamp = self.last_stamp_ns
         if stamp is not None and (
-            self.mode != mode_before or stamp - self.last_state_ns >= self._state_period_ns
+            (self.health.level, self.health.codes) != health_before
+            or stamp - self.last_health_ns >= HEALTH_PERIOD_NS
+        ):
+            out.append(self._health(stamp))
+        if self._new_path:
+            self._new_path = False
+            key = self.keys.path(self.vehicle_id)
+            out.append(
+                (
+                    key,
+                    PathPlan(
+                        header=self.stamper.header(key, stamp or 0),
+                        vehicle_id=self.vehicle_id,
+                        task_id=self.task_id,
+                        points_xy=tuple((float(x), float(y)) for x, y in self.path_xy),
+                    ),
+                )
+            )
+        if stamp is not None and (
+            self.mode != mode_before
+            or len(self.visited) != visited_before
+            or stamp - self.last_state_ns >= self._state_period_ns
         ):
             out.append(self._state(stamp))
         return out
@@ -120,22 +167,33 @@ class AgentNode:
                 self._fixes.append((frame.capture_ns, fix.x_m, fix.y_m))
 
     def _estimate(self, reading: Sensors) -> None:
+        """Odometry predicts to the reading's time; camera fixes (maybe late) update at theirs."""
         stamp = reading.header.stamp_ns
         if self.last_stamp_ns is not None and stamp > self.last_stamp_ns:
             dt = (stamp - self.last_stamp_ns) / NS
             self._dt_s = dt
             before = self.estimator.pose
-            self.estimator.predict(reading.wheel_left_radps, reading.wheel_right_radps, dt)
+            if reading.encoders_valid:
+                self.estimator.predict(
+                    reading.wheel_left_radps, reading.wheel_right_radps, dt, now_s=stamp / NS
+                )
+            else:  # no odometry: hold the pose (the filter's uncertainty still grows)
+                self.estimator.predict(0.0, 0.0, dt, now_s=stamp / NS)
             after = self.estimator.pose
             self.distance_travelled_m += math.hypot(after[0] - before[0], after[1] - before[1])
         if self.last_stamp_ns is None or stamp > self.last_stamp_ns:
             self.last_stamp_ns = stamp
         due = sorted(f for f in self._fixes if f[0] <= stamp)
         self._fixes = [f for f in self._fixes if f[0] > stamp]
+        self.last_nis = None
         for capture_ns, x, y in due:
-            if capture_ns > self._last_fix_ns:
-                self.estimator.update_position(x, y)
-                self._last_fix_ns = capture_ns
+            if self._innovation_nis(x, y) > RELOCALISE_NIS:
+                # far outside what the filter believes (kidnapped, or a bad prior): start again
+                # from the camera rather than bend the wheel radii to explain the jump
+                self.last_nis = self._innovation_nis(x, y)
+                self._relocalise(x, y, capture_ns)
+                continue
+            self.last_nis = self.estimator.update_position(x, y, capture_s=capture_ns / NS)
         if reading.range_hits_xy:
             changed = self.grid.add_obstacle_points(reading.range_hits_xy, self.inflation_m)
             if changed.size:
@@ -203,6 +261,7 @@ class AgentNode:
             if self.arrive_at_s is not None and self.arrive_at_s > now_s:
                 self.tracker.schedule(now_s, self.arrive_at_s)  # a rendezvous: a timed carrot
             self.path_xy = path.points_xy
+            self._new_path = True
             self.mode = Mode.GOING
         else:
             self.tracker = None
@@ -213,7 +272,7 @@ class AgentNode:
         stamp = self.last_stamp_ns or 0
         available = self.mode in FREE_MODES
         costs: list[BidCost] = []
-        if available:
+        if self.mode in BIDDING_MODES:  # a unit on its way bids too: central may reallocate
             here = self._position()
             for target in request.targets:
                 path = self._plan((target.x_m, target.y_m))
@@ -245,27 +304,72 @@ class AgentNode:
         return min_travel_time_s(path.length_m, turn, self.config.pursuit)
 
     # -- commands --------------------------------------------------------------------------
-    def _apply_command(self, command: GoTo | Hold | Land) -> None:
+    def _apply_command(self, command: GoTo | Hold | Land | FollowRoute | Release) -> None:
         if command.command_id <= self.last_command_id:
             return  # a resend of what we already do
         self.last_command_id = command.command_id
         match command:
             case GoTo():
-                self.task_id = command.target_id
-                self.goal_xy = (command.x_m, command.y_m)
+                stop = RouteStop(target_id=command.target_id, x_m=command.x_m, y_m=command.y_m)
                 self.arrive_at_s = command.arrive_at_ns / NS if command.arrive_at_ns else None
-                self._follow(self._path_for(command))
-                self.replanner = self._replanner_for(self.goal_xy)
+                self.route = [stop]
+                self._start_leg(self._path_for(command))
+            case FollowRoute():
+                self.arrive_at_s = None
+                self.route = [s for s in command.stops if s.target_id not in self.visited]
+                if self.route:
+                    self._start_leg(None)
+                else:
+                    self._drop_task(Mode.IDLE)
             case Hold():
                 self.mode = Mode.HOLDING
                 self.tracker = None
                 self.replanner = None
             case Land():
-                self.mode = Mode.LANDED
-                self.tracker = None
-                self.replanner = None
-                self.task_id = ""
-                self.goal_xy = None
+                self._drop_task(Mode.LANDED)
+            case Release():
+                self._drop_task(Mode.IDLE)
+
+    def _start_leg(self, path: WorldPath | None) -> None:
+        """Head for the first stop of the route (with `path` when one is already planned)."""
+        stop = self.route[0]
+        self.task_id = stop.target_id
+        self.goal_xy = (stop.x_m, stop.y_m)
+        self._follow(path if path is not None else self._plan(self.goal_xy))
+        self.replanner = self._replanner_for(self.goal_xy)
+
+    def _drop_task(self, mode: Mode) -> None:
+        self.mode = mode
+        self.tracker = None
+        self.replanner = None
+        self.route = []
+        self.task_id = ""
+        self.goal_xy = None
+
+    def set_central_alive(self, alive: bool) -> None:
+        """Central's presence (its liveliness token): the failsafe counts from its loss."""
+        if alive:
+            self.central_lost_ns = None
+        elif self.central_lost_ns is None:
+            self.central_lost_ns = self.last_stamp_ns or 0
+
+    def central_lost(self) -> bool:
+        """Central has been gone for longer than central_timeout_s (sim time)."""
+        if self.central_lost_ns is None or self.last_stamp_ns is None:
+            return False
+        return (self.last_stamp_ns - self.central_lost_ns) / NS > self.config.central_timeout_s
+
+    def _arrived(self) -> None:
+        """The current stop is reached: note it, then go on to the next one, or stay there;
+        with central lost, hold there (failsafe) instead of going on alone."""
+        self.visited.append(self.task_id)
+        self.route = self.route[1:]
+        if self.route and self.central_lost():
+            self._drop_task(Mode.HOLDING)
+        elif self.route:
+            self._start_leg(None)
+        else:
+            self.mode = Mode.ARRIVED
 
     def _replanner_for(self, goal_xy: tuple[float, float]) -> IncrementalPlanner | None:
         """A replanner toward the task's goal: when the range sensor finds an obstacle on
@@ -299,25 +403,97 @@ class AgentNode:
             self.guidance = self.tracker.update(x, y, yaw, reading.header.stamp_ns / NS)
             speed, turn = self.guidance.speed_mps, self.guidance.turn_rate_radps
             if self.guidance.arrived:
-                self.mode = Mode.ARRIVED
+                self._arrived()
                 speed, turn = 0.0, 0.0
         key = self.keys.actuation(self.vehicle_id)
         header = self.stamper.header(key, reading.header.stamp_ns)
+        set_left = set_right = 0.0
         if self.mode == Mode.LANDED:
             self.wheels.reset()
             duty_left = duty_right = 0.0
         else:
-            set_left, set_right = body_to_wheels(speed, turn, vp.wheel_radius_m, vp.axle_length_m)
+            set_left, set_right = wheel_setpoints(
+                speed, turn, self.estimator.radii_m, vp.axle_length_m
+            )
             dt = self._dt_s
             duty_left, duty_right = self.wheels.update(
                 set_left, set_right, reading.wheel_left_radps, reading.wheel_right_radps, dt
             )
+        self._diagnose(reading, set_left, set_right, duty_left, duty_right)
         return key, Actuation(
             header=header,
             tick=reading.tick,
             vehicle_id=self.vehicle_id,
             duty_left=duty_left,
             duty_right=duty_right,
+        )
+
+    def _innovation_nis(self, x_m: float, y_m: float) -> float:
+        """NIS a fix at (x_m, y_m) would have, before it is fused."""
+        x, y, _ = self.estimator.pose
+        innovation = np.array([x_m - x, y_m - y])
+        s = self.estimator.covariance[:2, :2] + np.eye(2) * self.config.camera_std_m**2
+        return float(innovation @ np.linalg.solve(s, innovation))
+
+    def _relocalise(self, x_m: float, y_m: float, capture_ns: int) -> None:
+        """A fresh filter at the camera's fix, keeping the heading; radii are learned again."""
+        _, _, yaw = self.estimator.pose
+        self.relocalisations += 1
+        self.estimator = WheelEKF(
+            x_m,
+            y_m,
+            yaw,
+            self._estimator_params,
+            start_s=max(capture_ns, self.last_stamp_ns or 0) / NS,
+        )
+
+    def _radius_ratios(self) -> tuple[float | None, float | None]:
+        """Learned radius / nominal per wheel, once the estimate is confident enough to judge."""
+        nominal = self.scenario.vehicle.wheel_radius_m
+        variance = np.diag(self.estimator.full_covariance)[3:]
+        radii = self.estimator.radii_m
+        return tuple(  # type: ignore[return-value]
+            r / nominal if math.sqrt(v) < RADIUS_CONFIDENT * nominal else None
+            for r, v in zip(radii, variance, strict=True)
+        )
+
+    def _diagnose(
+        self,
+        reading: Sensors,
+        set_left: float,
+        set_right: float,
+        duty_left: float,
+        duty_right: float,
+    ) -> None:
+        """Self-diagnosis (paper V); a critical fault stops the task and lands the vehicle."""
+        ratio_left, ratio_right = self._radius_ratios()
+        self.health = self.diagnoser.observe(
+            reading.header.stamp_ns / NS,
+            commanded_left_radps=set_left,
+            commanded_right_radps=set_right,
+            measured_left_radps=reading.wheel_left_radps,
+            measured_right_radps=reading.wheel_right_radps,
+            duty_left=duty_left,
+            duty_right=duty_right,
+            nis=self.last_nis,
+            fix_received=self.last_nis is not None,
+            encoder_received=reading.encoders_valid,
+            battery_fraction=reading.battery_fraction,
+            radius_ratio_left=ratio_left,
+            radius_ratio_right=ratio_right,
+        )
+        if self.health.level == "critical" and self.mode not in (Mode.LANDED,):
+            self._drop_task(Mode.LANDED)
+
+    def _health(self, stamp_ns: int) -> tuple[str, Health]:
+        self.last_health_ns = stamp_ns
+        key = self.keys.health(self.vehicle_id)
+        return key, Health(
+            header=self.stamper.header(key, stamp_ns),
+            vehicle_id=self.vehicle_id,
+            level=HealthLevel(self.health.level),
+            fault_codes=self.health.codes,
+            detail=self.health.detail,
         )
 
     def _state(self, stamp_ns: int) -> tuple[str, VehicleState]:
@@ -343,4 +519,6 @@ class AgentNode:
             task_id=self.task_id,
             path_remaining_m=guidance.remaining_m if guidance else 0.0,
             distance_travelled_m=self.distance_travelled_m,
+            visited_ids=tuple(self.visited),
+            last_command_id=self.last_command_id,
         )

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import queue
 import sys
 from collections.abc import Sequence
 
@@ -57,11 +58,15 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     shell.subscribe(keys.camera, CameraFrame)
     shell.subscribe(keys.command(args.vehicle_id), Command)
     shell.subscribe(keys.bid_request, BidRequest)
+    central_changes: queue.SimpleQueue[bool] = queue.SimpleQueue()
+    shell.watch_alive(keys.alive_all("central"), lambda _key, up: central_changes.put(up))
     shell.announce()
     _LOG.info("agent %d up in fleet %s", args.vehicle_id, args.fleet)
     try:
         while not shell.stop.is_set():
             items = shell.drain(first_timeout_s=0.2)
+            while not central_changes.empty():
+                node.set_central_alive(central_changes.get())
             if not items:
                 continue
             for key, message in node.step([item.message for item in items]):

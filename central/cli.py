@@ -9,7 +9,11 @@ from collections.abc import Sequence
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "up": ("sim.launcher", "run a scenario: router, sim, central and one agent per vehicle"),
     "status": ("central.status", "show the vehicles and targets of a running swarm"),
+    "assign": ("central.assign_cli", "allocate targets to units offline (auction, GA, routes)"),
     "plan": ("agent.plan_cli", "plan a MovingAI benchmark with the onboard planner, check lengths"),
+    "fault": ("central.fault_cli", "inject faults at run time, list them"),
+    "mode": ("central.mode_cli", "switch central's coordination mode at run time"),
+    "plot": ("sim.plot", "draw a run: planned, true and estimated paths, deviation (PNG)"),
     "router": ("central.router", "run the embedded Zenoh router"),
     "sim": ("sim.process", "run the simulator of a scenario"),
     "central": ("central.process", "run central (registry, allocation, status service)"),

@@ -6,6 +6,7 @@ from typing import Annotated
 
 import msgspec
 
+from messages.central import CoordinationMode, ObjectiveName
 from messages.scenario import Scenario, convert_section
 
 Positive = Annotated[float, msgspec.Meta(gt=0)]
@@ -15,11 +16,17 @@ class CentralConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fi
     """bid_deadline_s: wall time a bidding round waits for the free units' bids.
     command_retry_s: wall time after which an unacknowledged command is sent again.
     rendezvous_margin_s: added to a rendezvous time for the commands to reach the units.
+    state_timeout_s: a vehicle silent that long (no VehicleState) loses its tasks.
+    mode: the coordination mode at start (see messages.central.CoordinationMode).
+    objective: for auction and routes, "minsum" (energy) or "minmax" (time).
     """
 
     bid_deadline_s: Positive = 2.0
     command_retry_s: Positive = 1.0
     rendezvous_margin_s: Annotated[float, msgspec.Meta(ge=0)] = 1.0
+    state_timeout_s: Positive = 5.0
+    mode: CoordinationMode = "auto"
+    objective: ObjectiveName = "minsum"
 
 
 def central_config(scenario: Scenario, text: str = "", source: str = "<scenario>") -> CentralConfig:

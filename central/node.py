@@ -1,91 +1,63 @@
-"""Central as a message handler: the fleet registry and the closest-unit allocation.
+"""Central as a message handler: the fleet registry, bidding rounds, allocation, commands.
 
 `CentralNode.handle(now_s, message)` and `CentralNode.tick(now_s)` return (key, message) pairs
 to publish; `now_s` is the host's monotonic clock, used only for deadlines and retries (bids
 and commands travel in wall time even when the sim runs in lockstep). No Zenoh here.
+
+Every allocation starts with a bidding round: central names the targets, every live agent
+answers with its own path lengths (computed onboard), central combines them (central/allocate.py,
+central/assignment/) and commands the units. A command is sent again until the unit's state
+acknowledges it; a unit reports the targets it reached in its state (visited_ids).
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from central.assignment.closest import closest_unit
+import numpy as np
+
+from central.allocate import allocate
 from central.assignment.rendezvous import Candidate, plan_rendezvous
 from central.config import CentralConfig
+from central.registry import (
+    BidRound,
+    Point,
+    TargetRecord,
+    VehicleRecord,
+    build_status,
+)
 from messages.central import (
     Assignment,
     BidRequest,
     CentralStatus,
-    TargetEntry,
+    SetMode,
     TargetInfo,
-    VehicleEntry,
 )
-from messages.command import GoTo
+from messages.command import FollowRoute, GoTo, Land, Release, RouteStop
 from messages.header import Stamper
 from messages.keys import Keys
 from messages.scenario import TargetSpec
 from messages.sim import CameraFrame
-from messages.vehicle import Bid, BidCost, HealthLevel, Mode, VehicleState
+from messages.vehicle import Bid, BidCost, Health, HealthLevel, Mode, VehicleState
 
 _LOG = logging.getLogger("zenswarm.central")
+WARNINGS_KEPT = 20
 FREE_MODES = (Mode.IDLE, Mode.ARRIVED)
+ABLE_MODES = (Mode.IDLE, Mode.ARRIVED, Mode.GOING, Mode.BLOCKED)  # can take a new plan
 
 
-@dataclass
-class VehicleRecord:
-    vehicle_id: int
-    alive: bool = False
-    state: VehicleState | None = None
-    task_id: str = ""  # what central gave it and it has not finished
-
-
-@dataclass
-class Leg:
-    """One unit's part in serving a target: its command and whether it got there."""
-
-    vehicle_id: int
-    command_id: int
-    arrive_at_ns: int = 0  # a rendezvous time (sim ns); 0 for as soon as possible
-    acknowledged: bool = False
-    arrived_ns: int = 0
-    last_sent_s: float = -math.inf
-
-
-@dataclass
-class TargetRecord:
-    target_id: str
-    x_m: float
-    y_m: float
-    seen_ns: int
-    units: int = 1  # > 1: a rendezvous of that many units
-    stagger_s: float = 0.0
-    status: str = "pending"  # pending | bidding | assigned | reached
-    legs: dict[int, Leg] = field(default_factory=dict)
-    reached_ns: int = 0
-    retry_after_s: float = -math.inf
-
-    @property
-    def vehicle_id(self) -> int:
-        """The (first) unit serving the target, 0 when none."""
-        return next(iter(self.legs), 0)
-
-
-@dataclass
-class BidRound:
-    round_id: int
-    target_id: str
-    asked: set[int]
-    deadline_s: float
-    bids: dict[int, Bid] = field(default_factory=dict)
+def euclidean_between(points: Sequence[Point]) -> np.ndarray:
+    xy = np.asarray(points, dtype=float).reshape(-1, 2)
+    return np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
 
 
 class CentralNode:
-    """targets: the scenario's target specs (for rendezvous sizes), by id; unknown ids are
-    single-unit targets. priorities: vehicle id -> priority for staggered arrivals."""
+    """targets: the scenario's target specs (rendezvous sizes), by id. priorities: vehicle id
+    -> priority for staggered arrivals. between: path lengths between points on central's map
+    (default: straight lines)."""
 
     def __init__(
         self,
@@ -93,32 +65,52 @@ class CentralNode:
         keys: Keys,
         targets: Sequence[TargetSpec] = (),
         priorities: Mapping[int, int] | None = None,
+        between: Callable[[Sequence[Point]], np.ndarray] = euclidean_between,
     ) -> None:
         self.config = config
         self.keys = keys
+        self.mode, self.objective = config.mode, config.objective
         self.target_specs = {t.id: t for t in targets}
         self.priorities = dict(priorities or {})
+        self.between = between
         self.stamper = Stamper("central/0")
         self.vehicles: dict[int, VehicleRecord] = {}
         self.targets: dict[str, TargetRecord] = {}
         self.round: BidRound | None = None
         self.sim_ns = 0
+        self.dirty = False  # the fleet's allocation must be redone
+        self.warnings: list[str] = []
         self._next_round = 1
         self._next_command = 1
 
     # -- inputs ----------------------------------------------------------------------------
     def on_alive(self, vehicle_id: int, alive: bool) -> None:
-        """A vehicle's liveliness token came or went; a vanished vehicle's task goes back."""
-        record = self.vehicles.setdefault(vehicle_id, VehicleRecord(vehicle_id))
+        """A vehicle's liveliness token came or went; a vanished vehicle's targets go back."""
+        record = self._vehicle(vehicle_id)
         record.alive = alive
-        if not alive and record.task_id:
-            target = self.targets.get(record.task_id)
-            if target is not None and target.status == "assigned":
-                _LOG.warning(
-                    "vehicle %d is gone: target %s is pending again", vehicle_id, target.target_id
-                )
-                self._release(target)
-            record.task_id = ""
+        self.dirty = True
+        if not alive:
+            self._lose(record, "its liveliness token is gone")
+
+    def _lose(self, record: VehicleRecord, why: str) -> None:
+        """Take a vehicle's targets back for the others."""
+        self.dirty = True
+        if record.plan:
+            self.warn(f"vehicle {record.vehicle_id}: {why}; targets {record.plan} reassigned")
+        for target_id in record.plan:
+            target = self.targets[target_id]
+            if target.units > 1:
+                self._release_rendezvous(target)
+            else:
+                target.status, target.vehicle_ids = "pending", []
+        record.plan = []
+
+    def warn(self, text: str) -> None:
+        """A warning for the operator: the log and `swarm status`."""
+        stamped = f"t={self.sim_ns / 1e9:.1f} s: {text}"
+        _LOG.warning(stamped)
+        self.warnings.append(stamped)
+        del self.warnings[:-WARNINGS_KEPT]
 
     def handle(self, now_s: float, message: Any) -> list[tuple[str, Any]]:
         match message:
@@ -127,16 +119,32 @@ class CentralNode:
                 self._on_camera(message)
             case VehicleState():
                 self.sim_ns = max(self.sim_ns, message.header.stamp_ns)
+                self._vehicle(message.vehicle_id).last_state_s = now_s
                 self._on_state(message)
             case Bid():
                 current = self.round
                 if (
-                    current is not None
+                    current
                     and message.round_id == current.round_id
-                    and message.vehicle_id in current.asked
+                    and (message.vehicle_id in current.asked)
                 ):
                     current.bids[message.vehicle_id] = message
+            case Health():
+                out = self._on_health(now_s, message)
+                return out + self.tick(now_s)
+            case SetMode():
+                _LOG.info(
+                    "mode %s, objective %s (was %s, %s)",
+                    message.mode,
+                    message.objective,
+                    self.mode,
+                    self.objective,
+                )
+                self.mode, self.objective, self.dirty = message.mode, message.objective, True
         return self.tick(now_s)
+
+    def _vehicle(self, vehicle_id: int) -> VehicleRecord:
+        return self.vehicles.setdefault(vehicle_id, VehicleRecord(vehicle_id))
 
     def _on_camera(self, frame: CameraFrame) -> None:
         for fix in frame.fixes:
@@ -147,10 +155,11 @@ class CentralNode:
                 fix.object_id,
                 fix.x_m,
                 fix.y_m,
-                seen_ns=frame.capture_ns,
+                frame.capture_ns,
                 units=spec.units if spec else 1,
                 stagger_s=spec.stagger_s if spec else 0.0,
             )
+            self.dirty = True
             _LOG.info(
                 "new target %s at (%.2f, %.2f) t=%.2f s",
                 fix.object_id,
@@ -160,206 +169,360 @@ class CentralNode:
             )
 
     def _on_state(self, state: VehicleState) -> None:
-        record = self.vehicles.setdefault(state.vehicle_id, VehicleRecord(state.vehicle_id))
+        record = self._vehicle(state.vehicle_id)
         record.state = state
-        task = self.targets.get(record.task_id) if record.task_id else None
-        if task is None or state.task_id != task.target_id or state.vehicle_id not in task.legs:
-            return
-        leg = task.legs[state.vehicle_id]
-        leg.acknowledged = True
-        if state.mode == Mode.ARRIVED and not leg.arrived_ns:
-            leg.arrived_ns = state.header.stamp_ns
-            record.task_id = ""
-            _LOG.info(
-                "vehicle %d at target %s, t=%.2f s",
-                state.vehicle_id,
-                task.target_id,
-                leg.arrived_ns / 1e9,
-            )
-        if all(leg.arrived_ns for leg in task.legs.values()):
-            task.status = "reached"
-            task.reached_ns = max(leg.arrived_ns for leg in task.legs.values())
-            _LOG.info("target %s reached at t=%.2f s", task.target_id, task.reached_ns / 1e9)
+        command_id = getattr(record.command, "command_id", -1)
+        if state.last_command_id >= command_id:
+            record.acknowledged = True
+        for target_id in state.visited_ids:
+            if target_id in record.plan:
+                record.plan.remove(target_id)
+                self._on_arrival(self.targets[target_id], state)
+        if not record.plan and self.has_pending():
+            self.dirty = True
 
-    def _release(self, target: TargetRecord) -> None:
-        """Put a target back to pending and free the units still on their way to it."""
-        for vehicle_id in target.legs:
-            vehicle = self.vehicles.get(vehicle_id)
-            if vehicle is not None and vehicle.task_id == target.target_id:
-                vehicle.task_id = ""
-        target.status, target.legs = "pending", {}
+    def _on_health(self, now_s: float, health: Health) -> list[tuple[str, Any]]:
+        """Escalation (paper V): degraded units get a lower priority; a critical one loses its
+        tasks to the others and is landed, and the operator is told."""
+        record = self._vehicle(health.vehicle_id)
+        before = record.health
+        record.health, record.fault_codes = health.level, health.fault_codes
+        if health.level == before:
+            return []
+        self.warn(
+            f"vehicle {health.vehicle_id} is {health.level.value} "
+            f"({', '.join(health.fault_codes) or 'no fault'}): {health.detail}"
+        )
+        self.dirty = True
+        if health.level != HealthLevel.CRITICAL:
+            return []
+        self._lose(record, "critical health")
+        return self._command_land(now_s, record)
 
-    # -- decisions -------------------------------------------------------------------------
+    def _command_land(self, now_s: float, record: VehicleRecord) -> list[tuple[str, Any]]:
+        header = self.stamper.header(self.keys.command(record.vehicle_id), self.sim_ns)
+        record.command = Land(
+            header=header, vehicle_id=record.vehicle_id, command_id=self._next_command
+        )
+        self._next_command += 1
+        record.acknowledged = False
+        return self._send(now_s, record)
+
+    def _on_arrival(self, target: TargetRecord, state: VehicleState) -> None:
+        target.arrived_ns[state.vehicle_id] = state.header.stamp_ns
+        if set(target.arrived_ns) >= set(target.vehicle_ids):
+            target.status, target.reached_ns = "reached", max(target.arrived_ns.values())
+            _LOG.info("target %s reached at t=%.2f s", target.target_id, target.reached_ns / 1e9)
+
+    def _release_rendezvous(self, target: TargetRecord) -> None:
+        for vehicle_id in target.vehicle_ids:
+            vehicle = self.vehicles[vehicle_id]
+            if target.target_id in vehicle.plan:
+                vehicle.plan.remove(target.target_id)
+        target.status, target.vehicle_ids, target.arrive_at_ns = "pending", [], {}
+        target.arrived_ns = {}
+
+    # -- rounds ----------------------------------------------------------------------------
+    def has_pending(self) -> bool:
+        return any(t.status == "pending" for t in self.targets.values())
+
     def free_vehicles(self) -> list[int]:
-        """Live vehicles with a known state, no task from central, standing in a free mode."""
+        """Live vehicles with a known state, no plan from central, standing in a free mode."""
         return sorted(
             v.vehicle_id
             for v in self.vehicles.values()
-            if v.alive and v.state is not None and not v.task_id and v.state.mode in FREE_MODES
+            if self._usable(v) and v.state is not None and not v.plan and v.state.mode in FREE_MODES
         )
+
+    def _usable(self, vehicle: VehicleRecord) -> bool:
+        return vehicle.alive and not vehicle.silent and vehicle.health != HealthLevel.CRITICAL
 
     def tick(self, now_s: float) -> list[tuple[str, Any]]:
         """Close a bidding round that is complete or late, open the next, resend commands."""
         out: list[tuple[str, Any]] = []
+        for record in self.vehicles.values():
+            quiet = now_s - record.last_state_s > self.config.state_timeout_s
+            if record.alive and record.state is not None and quiet and not record.silent:
+                record.silent = True
+                self._lose(record, f"no state for {self.config.state_timeout_s:.0f} s")
+            elif record.silent and not quiet:
+                record.silent = False
+                self.dirty = True
         current = self.round
         if current is not None and (
             set(current.bids) >= current.asked or now_s >= current.deadline_s
         ):
-            out += self._decide(now_s, current)
             self.round = None
+            out += self._decide(now_s, current)
         if self.round is None:
             out += self._open_round(now_s)
         out += self._resend(now_s)
         return out
 
     def _open_round(self, now_s: float) -> list[tuple[str, Any]]:
-        pending = [
-            t for t in self.targets.values() if t.status == "pending" and now_s >= t.retry_after_s
-        ]
+        waiting = sorted(
+            (
+                t
+                for t in self.targets.values()
+                if t.status == "pending" and now_s >= t.retry_after_s
+            ),
+            key=lambda t: (t.seen_ns, t.target_id),
+        )
         free = self.free_vehicles()
-        if not pending or not free:
+        meeting = next((t for t in waiting if t.units > 1), None)
+        if meeting is not None and len(free) >= meeting.units:
+            return self._ask(now_s, [meeting], set(free), rendezvous=True)
+        if self.mode == "closest":
+            single = [t for t in waiting if t.units == 1]
+            return self._ask(now_s, single[:1], set(free), rendezvous=False) if free else []
+        if not self.dirty:
             return []
-        target = min(pending, key=lambda t: (t.seen_ns, t.target_id))
-        target.status = "bidding"
+        fleet = sorted(
+            (
+                t
+                for t in self.targets.values()
+                if t.units == 1
+                and (t.status == "assigned" or (t.status == "pending" and now_s >= t.retry_after_s))
+            ),
+            key=lambda t: (t.seen_ns, t.target_id),
+        )
+        able = {v.vehicle_id for v in self.vehicles.values() if self._can_replan(v)}
+        if not fleet or not able or not any(t.status == "pending" for t in fleet):
+            self.dirty = False
+            return []
+        self.dirty = False
+        return self._ask(now_s, fleet, able, rendezvous=False)
+
+    def _can_replan(self, vehicle: VehicleRecord) -> bool:
+        """Live, known, and not part of a rendezvous: its fleet plan may be redone."""
+        if not self._usable(vehicle) or vehicle.state is None:
+            return False
+        if vehicle.state.mode not in ABLE_MODES:
+            return False
+        return all(self.targets[t].units == 1 for t in vehicle.plan)
+
+    def _ask(
+        self, now_s: float, targets: list[TargetRecord], asked: set[int], rendezvous: bool
+    ) -> list[tuple[str, Any]]:
+        if not targets or not asked:
+            return []
+        for target in targets:
+            if target.status == "pending":
+                target.status = "bidding"
         self.round = BidRound(
-            self._next_round, target.target_id, set(free), now_s + self.config.bid_deadline_s
+            self._next_round,
+            tuple(t.target_id for t in targets),
+            asked,
+            now_s + self.config.bid_deadline_s,
+            rendezvous,
         )
         self._next_round += 1
         key = self.keys.bid_request
-        request = BidRequest(
-            header=self.stamper.header(key, self.sim_ns),
-            round_id=self.round.round_id,
-            targets=(TargetInfo(target_id=target.target_id, x_m=target.x_m, y_m=target.y_m),),
-        )
-        return [(key, request)]
-
-    def _decide(self, now_s: float, current: BidRound) -> list[tuple[str, Any]]:
-        target = self.targets[current.target_id]
-        still_free = set(self.free_vehicles())
-        costs: dict[int, BidCost] = {
-            vehicle_id: cost
-            for vehicle_id, bid in current.bids.items()
-            for cost in bid.costs
-            if bid.available and cost.target_id == target.target_id
-        }
-        usable = {v: c for v, c in costs.items() if v in still_free and c.reachable}
-        arrivals_ns: dict[int, int] = {}
-        if target.units == 1:
-            winner = closest_unit({v: c.path_length_m for v, c in usable.items()})
-            chosen: tuple[int, ...] = () if winner is None else (winner,)
-        else:
-            meeting = plan_rendezvous(
-                {
-                    v: Candidate(c.path_length_m, c.min_travel_s, self.priorities.get(v, 0))
-                    for v, c in usable.items()
-                },
-                target.units,
-                target.stagger_s,
-                self.config.rendezvous_margin_s,
-            )
-            chosen = meeting.units if meeting else ()
-            if meeting:
-                arrivals_ns = {v: self.sim_ns + int(t * 1e9) for v, t in meeting.arrival_s.items()}
-        out: list[tuple[str, Any]] = []
-        if not chosen:
-            target.status, target.retry_after_s = "pending", now_s + self.config.bid_deadline_s
-            _LOG.warning(
-                "not enough free vehicles can reach target %s yet (%d needed)",
-                target.target_id,
-                target.units,
-            )
-        else:
-            target.status = "assigned"
-            for vehicle_id in chosen:
-                target.legs[vehicle_id] = Leg(
-                    vehicle_id, self._next_command, arrivals_ns.get(vehicle_id, 0)
-                )
-                self._next_command += 1
-                self.vehicles[vehicle_id].task_id = target.target_id
-                out += self._send_goto(now_s, target, target.legs[vehicle_id])
-            _LOG.info(
-                "target %s -> vehicles %s (bids %s)",
-                target.target_id,
-                list(chosen),
-                {v: round(c.path_length_m, 3) for v, c in costs.items()},
-            )
-        key = self.keys.assignment
-        out.append(
-            (
-                key,
-                Assignment(
-                    header=self.stamper.header(key, self.sim_ns),
-                    round_id=current.round_id,
-                    target_id=target.target_id,
-                    vehicle_id=chosen[0] if chosen else 0,
-                    bids=costs,
-                    free_vehicles=tuple(sorted(current.asked)),
-                    vehicle_ids=chosen,
-                    arrivals_ns=arrivals_ns,
-                ),
-            )
-        )
-        return out
-
-    def _send_goto(self, now_s: float, target: TargetRecord, leg: Leg) -> list[tuple[str, Any]]:
-        leg.last_sent_s = now_s
-        key = self.keys.command(leg.vehicle_id)
+        infos = tuple(TargetInfo(target_id=t.target_id, x_m=t.x_m, y_m=t.y_m) for t in targets)
         return [
             (
                 key,
-                GoTo(
+                BidRequest(
                     header=self.stamper.header(key, self.sim_ns),
-                    vehicle_id=leg.vehicle_id,
-                    command_id=leg.command_id,
-                    target_id=target.target_id,
-                    x_m=target.x_m,
-                    y_m=target.y_m,
-                    arrive_at_ns=leg.arrive_at_ns,
+                    round_id=self.round.round_id,
+                    targets=infos,
                 ),
             )
         ]
 
+    # -- decisions -------------------------------------------------------------------------
+    def _costs(self, current: BidRound) -> dict[int, dict[str, BidCost]]:
+        """The usable bids of a round: vehicle -> target -> cost, for units still able."""
+        costs: dict[int, dict[str, BidCost]] = {}
+        for vehicle_id, bid in current.bids.items():
+            record = self.vehicles.get(vehicle_id)
+            if record is None or not record.alive or not bid.costs:
+                continue
+            if current.rendezvous or self.mode == "closest":
+                if not (bid.available and vehicle_id in self.free_vehicles()):
+                    continue
+            elif not self._can_replan(record):
+                continue
+            costs[vehicle_id] = {c.target_id: c for c in bid.costs}
+        healthy = {v: c for v, c in costs.items() if self.vehicles[v].health == HealthLevel.OK}
+        wanted = set(current.target_ids)
+        covered = {t for c in healthy.values() for t, cost in c.items() if cost.reachable}
+        needed = max((self.targets[t].units for t in wanted), default=1)
+        if covered >= wanted and len(healthy) >= needed:
+            return healthy  # a degraded unit is used only when no healthy one can do the task
+        return costs
+
+    def _decide(self, now_s: float, current: BidRound) -> list[tuple[str, Any]]:
+        costs = self._costs(current)
+        if current.rendezvous:
+            return self._decide_rendezvous(now_s, current, costs)
+        targets = [self.targets[t] for t in current.target_ids]
+        lengths = {
+            v: [
+                c[t.target_id].path_length_m
+                if t.target_id in c and c[t.target_id].reachable
+                else math.inf
+                for t in targets
+            ]
+            for v, c in costs.items()
+        }
+        allocation = allocate(
+            self.mode,
+            self.objective,
+            [t.target_id for t in targets],
+            [t.xy for t in targets],
+            lengths,
+            self.between,
+        )
+        out: list[tuple[str, Any]] = []
+        planned = {t for plan in allocation.plans.values() for t in plan}
+        for target in targets:
+            if target.target_id in planned:
+                target.status = "assigned"
+                target.vehicle_ids = [
+                    v for v, p in allocation.plans.items() if target.target_id in p
+                ]
+            else:
+                target.status, target.vehicle_ids = "pending", []
+                target.retry_after_s = now_s + self.config.bid_deadline_s
+        for vehicle_id in sorted(costs):
+            plan = list(allocation.plans.get(vehicle_id, ()))
+            out += self._command_plan(now_s, self.vehicles[vehicle_id], plan)
+        _LOG.info("%s (%s): %s", allocation.method, self.objective, allocation.plans)
+        out.append(
+            self._assignment(
+                current, costs, allocation.method, allocation.plans, allocation.route_lengths_m, {}
+            )
+        )
+        return out
+
+    def _decide_rendezvous(
+        self, now_s: float, current: BidRound, costs: dict[int, dict[str, BidCost]]
+    ) -> list[tuple[str, Any]]:
+        (target_id,) = current.target_ids
+        target = self.targets[target_id]
+        candidates = {
+            v: Candidate(
+                c[target_id].path_length_m, c[target_id].min_travel_s, self.priorities.get(v, 0)
+            )
+            for v, c in costs.items()
+            if target_id in c and c[target_id].reachable
+        }
+        meeting = plan_rendezvous(
+            candidates, target.units, target.stagger_s, self.config.rendezvous_margin_s
+        )
+        out: list[tuple[str, Any]] = []
+        if meeting is None:
+            target.status = "pending"
+            target.retry_after_s = now_s + self.config.bid_deadline_s
+            _LOG.warning(
+                "too few free units can reach rendezvous %s (%d needed)", target_id, target.units
+            )
+            return [self._assignment(current, costs, "rendezvous", {}, {}, {})]
+        target.status, target.vehicle_ids = "assigned", list(meeting.units)
+        target.arrive_at_ns = {v: self.sim_ns + int(t * 1e9) for v, t in meeting.arrival_s.items()}
+        for vehicle_id in meeting.units:
+            out += self._command_plan(
+                now_s, self.vehicles[vehicle_id], [target_id], target.arrive_at_ns[vehicle_id]
+            )
+        plans = {v: (target_id,) for v in meeting.units}
+        lengths = {v: candidates[v].path_length_m for v in meeting.units}
+        out.append(
+            self._assignment(current, costs, "rendezvous", plans, lengths, target.arrive_at_ns)
+        )
+        return out
+
+    def _command_plan(
+        self, now_s: float, record: VehicleRecord, plan: list[str], arrive_at_ns: int = 0
+    ) -> list[tuple[str, Any]]:
+        """Command a vehicle to follow `plan` unless it already does."""
+        if plan == record.plan and arrive_at_ns == 0:
+            return []
+        had_plan = bool(record.plan)
+        record.plan = plan
+        header = self.stamper.header(self.keys.command(record.vehicle_id), self.sim_ns)
+        vehicle_id, command_id = record.vehicle_id, self._next_command
+        self._next_command += 1
+        if not plan:
+            if not had_plan:
+                return []
+            record.command = Release(header=header, vehicle_id=vehicle_id, command_id=command_id)
+        elif len(plan) == 1:
+            target = self.targets[plan[0]]
+            record.command = GoTo(
+                header=header,
+                vehicle_id=vehicle_id,
+                command_id=command_id,
+                target_id=target.target_id,
+                x_m=target.x_m,
+                y_m=target.y_m,
+                arrive_at_ns=arrive_at_ns,
+            )
+        else:
+            stops = tuple(
+                RouteStop(target_id=t, x_m=self.targets[t].x_m, y_m=self.targets[t].y_m)
+                for t in plan
+            )
+            record.command = FollowRoute(
+                header=header, vehicle_id=vehicle_id, command_id=command_id, stops=stops
+            )
+        record.acknowledged = False
+        return self._send(now_s, record)
+
+    def _send(self, now_s: float, record: VehicleRecord) -> list[tuple[str, Any]]:
+        record.last_sent_s = now_s
+        return [(self.keys.command(record.vehicle_id), record.command)]
+
     def _resend(self, now_s: float) -> list[tuple[str, Any]]:
         out: list[tuple[str, Any]] = []
-        for target in self.targets.values():
-            if target.status != "assigned":
-                continue
-            for leg in target.legs.values():
-                if not leg.acknowledged and now_s - leg.last_sent_s >= self.config.command_retry_s:
-                    out += self._send_goto(now_s, target, leg)
+        for record in self.vehicles.values():
+            if (
+                record.alive
+                and not record.acknowledged
+                and record.command is not None
+                and now_s - record.last_sent_s >= self.config.command_retry_s
+            ):
+                out += self._send(now_s, record)
         return out
+
+    def _assignment(
+        self,
+        current: BidRound,
+        costs: dict[int, dict[str, BidCost]],
+        method: str,
+        plans: Mapping[int, tuple[str, ...]],
+        lengths: Mapping[int, float],
+        arrivals_ns: Mapping[int, int],
+    ) -> tuple[str, Assignment]:
+        key = self.keys.assignment
+        first = current.target_ids[0]
+        units = tuple(sorted(plans))
+        states = {v: self.vehicles[v].state for v in costs}
+        return key, Assignment(
+            header=self.stamper.header(key, self.sim_ns),
+            round_id=current.round_id,
+            target_id=first,
+            vehicle_id=next((v for v in units if first in plans[v]), 0),
+            bids={v: c[first] for v, c in costs.items() if first in c},
+            free_vehicles=tuple(sorted(current.asked)),
+            vehicle_ids=units,
+            arrivals_ns=dict(arrivals_ns),
+            method=method,
+            objective=self.objective,
+            routes={v: tuple(p) for v, p in plans.items()},
+            route_lengths_m=dict(lengths),
+            unit_xy={v: (s.x_m, s.y_m) for v, s in states.items() if s is not None},
+            target_xy={t: self.targets[t].xy for t in current.target_ids},
+        )
 
     # -- status ----------------------------------------------------------------------------
     def status(self) -> CentralStatus:
-        vehicles = []
-        for record in sorted(self.vehicles.values(), key=lambda r: r.vehicle_id):
-            state = record.state
-            vehicles.append(
-                VehicleEntry(
-                    vehicle_id=record.vehicle_id,
-                    alive=record.alive,
-                    x_m=state.x_m if state else math.nan,
-                    y_m=state.y_m if state else math.nan,
-                    yaw_rad=state.yaw_rad if state else math.nan,
-                    mode=state.mode if state else Mode.IDLE,
-                    task_id=record.task_id,
-                    health=HealthLevel.OK,
-                    last_seen_ns=state.header.stamp_ns if state else 0,
-                )
-            )
-        targets = tuple(
-            TargetEntry(
-                target_id=t.target_id,
-                x_m=t.x_m,
-                y_m=t.y_m,
-                status=t.status,
-                vehicle_id=t.vehicle_id,
-                seen_ns=t.seen_ns,
-                reached_ns=t.reached_ns,
-            )
-            for t in sorted(self.targets.values(), key=lambda t: (t.seen_ns, t.target_id))
-        )
         key = self.keys.central_status
-        return CentralStatus(
-            header=self.stamper.header(key, self.sim_ns), vehicles=tuple(vehicles), targets=targets
+        return build_status(
+            self.stamper.header(key, self.sim_ns),
+            self.vehicles,
+            self.targets,
+            self.mode,
+            self.objective,
+            self.warnings,
         )

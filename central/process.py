@@ -11,8 +11,12 @@ from collections.abc import Sequence
 
 import zenoh
 
+from agent.config import agent_config
+from agent.planning.grid import scenario_grid
 from central.config import central_config
+from central.costs import PlannerCosts
 from central.node import CentralNode
+from messages.central import SetMode
 from messages.keys import Keys, id_from_key
 from messages.sim import CameraFrame
 from messages.transport import (
@@ -22,7 +26,7 @@ from messages.transport import (
     obtain_scenario,
     run_client,
 )
-from messages.vehicle import Bid, VehicleState
+from messages.vehicle import Bid, Health, VehicleState
 
 _LOG = logging.getLogger("zenswarm.central")
 TICK_S = 0.05  # how often deadlines and retries are checked when nothing arrives
@@ -45,11 +49,14 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     scenario, text, source = obtain_scenario(session, keys, args.scenario, args.connect_timeout_s)
+    inflation_m = scenario.vehicle.body_radius_m + agent_config(scenario).inflation_margin_m
+    costs = PlannerCosts(scenario_grid(scenario.map, inflation_m))
     node = CentralNode(
         central_config(scenario, text, source),
         keys,
         scenario.targets,
         {v.id: v.priority for v in scenario.vehicles},
+        costs.between,
     )
     lock = threading.Lock()  # the status queryable reads the node from Zenoh's thread
     shell = Shell(session, keys, "central", 0)
@@ -69,6 +76,8 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     shell.subscribe(keys.camera, CameraFrame)
     shell.subscribe(keys.state_all, VehicleState)
     shell.subscribe(keys.bid_all, Bid)
+    shell.subscribe(keys.health_all, Health)
+    shell.subscribe(keys.central_command, SetMode)
     shell.watch_alive(keys.alive_all("agent"), on_alive)
     shell.serve(keys.central_status, status)
     shell.announce()

@@ -27,7 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Show the vehicles and targets of a running swarm. Without --connect, it "
         "reads the endpoint and fleet of the newest `swarm up` run from runs/latest.",
     )
-    parser.add_argument("--run", type=Path, help="a run folder of `swarm up` (its connection.json)")
+    parser.add_argument("--run", help="a run folder of `swarm up` (its connection.json)")
     parser.add_argument("--json", action="store_true", help="print central's status as JSON")
     parser.add_argument("--timeout-s", type=float, default=2.0, help="query timeout (default 2)")
     add_connection_args(parser)
@@ -79,7 +79,10 @@ def render(status: CentralStatus, console: Console) -> None:
         )
     console.print(vehicles)
     console.print(targets)
-    console.print(f"sim time {status.header.stamp_ns / 1e9:.1f} s")
+    console.print(
+        f"sim time {status.header.stamp_ns / 1e9:.1f} s; coordination "
+        f"{status.mode}, objective {status.objective}"
+    )
 
 
 def _num(value: float, digits: int = 2) -> str:

@@ -2,10 +2,18 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 import msgspec
 
 from messages.header import Header
 from messages.vehicle import BidCost, HealthLevel, Mode
+
+CoordinationMode = Literal["auto", "closest", "auction", "routes"]
+"""How central allocates fixed targets: the closest free unit per target (paper Fig. 2); an
+auction over every known target, one per unit (II.C.2); routes of many targets per unit (Fig.
+4, IV.B); or "auto": closest for one target, auction while targets <= units, routes beyond."""
+ObjectiveName = Literal["minsum", "minmax"]
 
 
 class TargetInfo(msgspec.Struct, frozen=True, kw_only=True):
@@ -32,6 +40,11 @@ class Assignment(msgspec.Struct, frozen=True, kw_only=True):
     bids: vehicle id -> its cost to this target, for every bid that arrived in time.
     vehicle_ids: every unit sent (one, or the k of a rendezvous).
     arrivals_ns: rendezvous only: vehicle id -> the sim time (ns) it is to arrive at.
+    method: the allocator ("closest", "rendezvous", "auction", "routes").
+    objective: "minsum" or "minmax" for auction and routes.
+    routes: routes only: vehicle id -> target ids in visiting order, for every unit allocated.
+    route_lengths_m: routes only: vehicle id -> the route's length from the bids (m).
+    unit_xy / target_xy: the snapshot the allocation was made from (positions, m).
     """
 
     header: Header
@@ -42,6 +55,23 @@ class Assignment(msgspec.Struct, frozen=True, kw_only=True):
     free_vehicles: tuple[int, ...]
     vehicle_ids: tuple[int, ...] = ()
     arrivals_ns: dict[int, int] = {}
+    method: str = "closest"
+    objective: str = "minsum"
+    routes: dict[int, tuple[str, ...]] = {}
+    route_lengths_m: dict[int, float] = {}
+    unit_xy: dict[int, tuple[float, float]] = {}
+    target_xy: dict[str, tuple[float, float]] = {}
+
+
+class SetMode(msgspec.Struct, frozen=True, kw_only=True):
+    """The operator switches central's coordination mode at run time.
+
+    mode: "auto", "closest", "auction" or "routes". objective: "minsum" or "minmax".
+    """
+
+    header: Header
+    mode: CoordinationMode
+    objective: ObjectiveName = "minsum"
 
 
 class VehicleEntry(msgspec.Struct, frozen=True, kw_only=True):
@@ -79,3 +109,6 @@ class CentralStatus(msgspec.Struct, frozen=True, kw_only=True):
     header: Header
     vehicles: tuple[VehicleEntry, ...]
     targets: tuple[TargetEntry, ...]
+    mode: str = ""
+    objective: str = ""
+    warnings: tuple[str, ...] = ()  # the newest operator warnings, oldest first

@@ -40,4 +40,25 @@ class Land(_CommandBase, frozen=True, kw_only=True, tag="land"):
     """Drop the task, stop and switch the actuators off (ground robots: stop safely)."""
 
 
-Command = GoTo | Hold | Land
+class RouteStop(msgspec.Struct, frozen=True, kw_only=True):
+    """One target of a route: its id and position (world frame, m)."""
+
+    target_id: str
+    x_m: float
+    y_m: float
+
+
+class FollowRoute(_CommandBase, frozen=True, kw_only=True, tag="route"):
+    """Visit these targets in order (many targets per unit, paper Fig. 4), replacing any task.
+
+    The agent reports each target it reaches in VehicleState.visited_ids.
+    """
+
+    stops: tuple[RouteStop, ...]
+
+
+class Release(_CommandBase, frozen=True, kw_only=True, tag="release"):
+    """Drop the task and stand still, free for another (a reallocation gave it nothing)."""
+
+
+Command = GoTo | Hold | Land | FollowRoute | Release

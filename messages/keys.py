@@ -48,6 +48,11 @@ class Keys:
         """Queryable of the sim: the scenario's TOML text, for processes started without a file."""
         return f"{self.root}/sim/scenario"
 
+    @property
+    def faults(self) -> str:
+        """Operator -> sim: InjectFault. Queryable of the sim (suffix /list): FaultList."""
+        return f"{self.root}/sim/faults"
+
     # sim <-> agent
     def sensors(self, vehicle_id: int) -> str:
         return f"{self.root}/sim/{vehicle_id}/sensors"
@@ -74,6 +79,13 @@ class Keys:
     def health_all(self) -> str:
         return f"{self.root}/vehicle/*/health"
 
+    def path(self, vehicle_id: int) -> str:
+        return f"{self.root}/vehicle/{vehicle_id}/path"
+
+    @property
+    def path_all(self) -> str:
+        return f"{self.root}/vehicle/*/path"
+
     def bid(self, vehicle_id: int) -> str:
         return f"{self.root}/vehicle/{vehicle_id}/bid"
 
@@ -93,6 +105,11 @@ class Keys:
     @property
     def assignment(self) -> str:
         return f"{self.root}/central/assignment"
+
+    @property
+    def central_command(self) -> str:
+        """Operator -> central: SetMode."""
+        return f"{self.root}/central/command"
 
     @property
     def central_status(self) -> str:

@@ -12,7 +12,7 @@ import re
 import tomllib
 import typing
 from pathlib import Path
-from typing import Annotated, Any, TypeVar
+from typing import Annotated, Any, Literal, TypeVar
 
 import msgspec
 
@@ -88,6 +88,50 @@ class TargetSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_field
     stagger_s: NonNegativeFloat = 0.0
 
 
+FaultKind = Literal[
+    "wheel_radius",
+    "wheel_blocked",
+    "motor_dead",
+    "kidnap",
+    "camera_dropout",
+    "camera_bias",
+    "encoder_noise",
+    "encoder_loss",
+    "battery_drain",
+    "link_drop",
+    "agent_killed",
+]
+FAULT_KINDS: tuple[str, ...] = typing.get_args(FaultKind)
+
+
+class FaultSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """A fault injected into one vehicle at at_s (sim time) for duration_s (0: to the end).
+
+    wheel_radius: `wheel` is `scale` times its nominal radius (paper Fig. 6: 1.5).
+    wheel_blocked: `wheel` does not turn. motor_dead: `wheel`'s motor ignores its duty.
+    kidnap: the vehicle is moved by (dx_m, dy_m) at at_s. camera_dropout: the camera does not
+    see it. camera_bias: the camera sees it offset by (dx_m, dy_m). encoder_noise: encoder
+    noise std_radps. encoder_loss: no encoder readings. battery_drain: the battery loses
+    rate_per_s of its charge per second. link_drop: its sensors and actuation are not
+    delivered. agent_killed: its agent process is killed (kill -9) by `swarm up`.
+    """
+
+    kind: FaultKind
+    vehicle: Annotated[int, msgspec.Meta(ge=1)]
+    at_s: NonNegativeFloat = 0.0
+    duration_s: NonNegativeFloat = 0.0
+    wheel: Literal["left", "right"] = "left"
+    scale: PositiveFloat = 1.5
+    dx_m: float = 0.0
+    dy_m: float = 0.0
+    std_radps: NonNegativeFloat = 0.5
+    rate_per_s: NonNegativeFloat = 0.01
+
+    def active(self, now_s: float) -> bool:
+        """True while the fault is in force (an instantaneous kidnap: only from at_s on)."""
+        return now_s >= self.at_s and (self.duration_s == 0 or now_s < self.at_s + self.duration_s)
+
+
 class SuccessSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
     """The run succeeds when every target is reached within reach_radius_m (true distance)
     by the unit assigned to it, before time_limit_s of sim time."""
@@ -105,6 +149,7 @@ class Scenario(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=
     seed: int = 0
     vehicle: VehicleParams = VehicleParams()
     success: SuccessSpec = SuccessSpec()
+    faults: tuple[FaultSpec, ...] = ()
     sim: dict[str, Any] = {}
     agent: dict[str, Any] = {}
     central: dict[str, Any] = {}
@@ -118,6 +163,9 @@ class Scenario(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=
             raise ValueError(f"target ids must be unique, got {names}")
         if not self.vehicles:
             raise ValueError("a scenario needs at least one vehicle")
+        unknown = sorted({f.vehicle for f in self.faults} - set(ids))
+        if unknown:
+            raise ValueError(f"faults name vehicles {unknown}, which the scenario does not have")
 
 
 def find_vehicle(scenario: Scenario, vehicle_id: int) -> VehicleSpec:

@@ -11,6 +11,7 @@ from typing import Literal
 import msgspec
 
 from messages.header import Header
+from messages.scenario import FaultSpec
 
 
 class Clock(msgspec.Struct, frozen=True, kw_only=True):
@@ -34,6 +35,8 @@ class Sensors(msgspec.Struct, frozen=True, kw_only=True):
     range_hits_xy: world points (m) of obstacles seen by the range sensor this tick (unknown ones
         included; known ones too: the agent adds what it lacks).
     range_radius_m: the range sensor's reach; 0 when the vehicle has none.
+    encoders_valid: False when the encoders gave no reading this tick (wheel fields are 0).
+    battery_fraction: the battery's state of charge, 0..1.
     """
 
     header: Header
@@ -43,6 +46,8 @@ class Sensors(msgspec.Struct, frozen=True, kw_only=True):
     wheel_right_radps: float
     range_hits_xy: tuple[tuple[float, float], ...] = ()
     range_radius_m: float = 0.0
+    encoders_valid: bool = True
+    battery_fraction: float = 1.0
 
 
 class Actuation(msgspec.Struct, frozen=True, kw_only=True):
@@ -111,3 +116,22 @@ class Truth(msgspec.Struct, frozen=True, kw_only=True):
     targets: tuple[TrueTarget, ...]
     late_ticks: int = 0
     collisions: int = 0
+
+
+class InjectFault(msgspec.Struct, frozen=True, kw_only=True):
+    """The operator injects a fault at run time (`swarm fault inject`).
+
+    relative: the fault's at_s counts from the sim time at which the sim receives it.
+    """
+
+    header: Header
+    fault: FaultSpec
+    relative: bool = True
+
+
+class FaultList(msgspec.Struct, frozen=True, kw_only=True):
+    """The sim's faults, scheduled and injected, and which are in force now."""
+
+    header: Header
+    faults: tuple[FaultSpec, ...]
+    active: tuple[bool, ...]

@@ -33,6 +33,9 @@ class VehicleState(msgspec.Struct, frozen=True, kw_only=True):
     carrot_*: the pure-pursuit carrot (equal to the position when there is none).
     task_id: the target the vehicle is working on ("" when none).
     path_remaining_m: path length left to the task's goal (0 when none).
+    visited_ids: every target this vehicle has reached, in order (append-only), so that a lost
+        state message loses nothing.
+    last_command_id: the command_id of the last command applied (-1: none): the ack.
     """
 
     header: Header
@@ -49,6 +52,8 @@ class VehicleState(msgspec.Struct, frozen=True, kw_only=True):
     task_id: str = ""
     path_remaining_m: float = 0.0
     distance_travelled_m: float = 0.0
+    visited_ids: tuple[str, ...] = ()
+    last_command_id: int = -1
 
 
 class Health(msgspec.Struct, frozen=True, kw_only=True):
@@ -81,3 +86,12 @@ class Bid(msgspec.Struct, frozen=True, kw_only=True):
     round_id: int
     available: bool
     costs: tuple[BidCost, ...] = ()
+
+
+class PathPlan(msgspec.Struct, frozen=True, kw_only=True):
+    """A path the agent has just planned and follows (world frame, m), for logs and plots."""
+
+    header: Header
+    vehicle_id: int
+    task_id: str
+    points_xy: tuple[tuple[float, float], ...]

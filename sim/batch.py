@@ -12,14 +12,16 @@ import numpy as np
 
 from agent.config import agent_config
 from agent.node import AgentNode
+from agent.planning.grid import scenario_grid
 from central.config import central_config
+from central.costs import PlannerCosts
 from central.node import CentralNode
 from messages.central import Assignment, BidRequest
-from messages.command import GoTo, Hold, Land
+from messages.command import FollowRoute, GoTo, Hold, Land, Release
 from messages.keys import Keys
 from messages.scenario import Scenario
 from messages.sim import Actuation, CameraFrame, Sensors, Truth
-from messages.vehicle import Bid, VehicleState
+from messages.vehicle import Bid, Health, PathPlan, VehicleState
 from sim.config import sim_config
 from sim.monitor import RunMonitor
 from sim.node import SimNode
@@ -32,13 +34,15 @@ class BatchRun:
         keys = Keys("batch")
         rng = np.random.default_rng(scenario.seed if seed is None else seed)
         self.sim = SimNode(scenario, sim_config(scenario), keys, rng)
+        config = agent_config(scenario)
+        inflation_m = scenario.vehicle.body_radius_m + config.inflation_margin_m
         self.central = CentralNode(
             central_config(scenario),
             keys,
             scenario.targets,
             {v.id: v.priority for v in scenario.vehicles},
+            PlannerCosts(scenario_grid(scenario.map, inflation_m)).between,
         )
-        config = agent_config(scenario)
         self.agents = {v.id: AgentNode(v.id, scenario, config, keys) for v in scenario.vehicles}
         self.monitor = RunMonitor(scenario)
         self.inboxes: dict[int, list[Any]] = {vid: [] for vid in self.agents}
@@ -74,7 +78,7 @@ class BatchRun:
                         inbox.append(message)
                     if isinstance(message, CameraFrame):
                         self._deliver(self.central.handle(now_s, message))
-                case GoTo() | Hold() | Land():
+                case GoTo() | Hold() | Land() | FollowRoute() | Release():
                     self.inboxes[message.vehicle_id].append(message)
                 case Actuation():
                     self.actuations[message.vehicle_id] = message
@@ -83,5 +87,8 @@ class BatchRun:
                     self._deliver(self.central.handle(now_s, message))
                 case Bid():
                     self._deliver(self.central.handle(now_s, message))
-                case Truth() | Assignment():
+                case Health():
+                    self.monitor.feed(message)
+                    self._deliver(self.central.handle(now_s, message))
+                case Truth() | Assignment() | PathPlan():
                     self.monitor.feed(message)

@@ -19,6 +19,7 @@ class SimConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields
     lockstep_timeout_s: wall time a lockstep tick waits for late agents before going on.
     startup_timeout_s: wall time to wait for every agent and central before the first tick.
     realtime_speed: sim seconds per wall second in real-time mode.
+    actuation_timeout_s: a vehicle whose commands stop for this long stops its motors.
     """
 
     dt_s: Positive = 0.05
@@ -31,6 +32,7 @@ class SimConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields
     lockstep_timeout_s: Positive = 2.0
     startup_timeout_s: Positive = 60.0
     realtime_speed: Positive = 1.0
+    actuation_timeout_s: Positive = 0.5
 
 
 def sim_config(scenario: Scenario, text: str = "", source: str = "<scenario>") -> SimConfig:

@@ -31,9 +31,9 @@ from central.config import central_config
 from messages.central import Assignment
 from messages.keys import Keys
 from messages.scenario import Scenario, ScenarioError, load_scenario
-from messages.sim import Truth
+from messages.sim import InjectFault, Truth
 from messages.transport import Shell, client_config
-from messages.vehicle import VehicleState
+from messages.vehicle import Health, PathPlan, VehicleState
 from sim.config import sim_config
 from sim.monitor import RunMonitor
 from sim.process import add_time_args
@@ -121,6 +121,7 @@ class Fleet:
     def __init__(self, run_dir: Path) -> None:
         self.run_dir = run_dir
         self.children: list[Child] = []
+        self.killed: set[str] = set()
 
     def start(self, name: str, module: str, args: list[str]) -> Child:
         log = open(self.run_dir / f"{name}.log", "wb")  # noqa: SIM115 - closed in stop()
@@ -137,7 +138,19 @@ class Fleet:
         return child
 
     def dead(self) -> list[Child]:
-        return [c for c in self.children if c.process.poll() is not None]
+        """Children that exited without being killed on purpose (an agent_killed fault)."""
+        return [
+            c for c in self.children if c.process.poll() is not None and c.name not in self.killed
+        ]
+
+    def kill(self, name: str) -> bool:
+        """kill -9 a child (fault injection); True if it was running."""
+        for child in self.children:
+            if child.name == name and child.process.poll() is None:
+                self.killed.add(name)
+                child.process.kill()
+                return True
+        return False
 
     def stop(self) -> None:
         """SIGTERM every child but the router, then the router; SIGKILL what outlives its grace."""
@@ -235,6 +248,9 @@ def _run(
         shell.subscribe(keys.truth, Truth)
         shell.subscribe(keys.state_all, VehicleState)
         shell.subscribe(keys.assignment, Assignment)
+        shell.subscribe(keys.faults, InjectFault)
+        shell.subscribe(keys.path_all, PathPlan)
+        shell.subscribe(keys.health_all, Health)
         mode = ["--lockstep"] if args.lockstep else ["--realtime"]
         seed = [] if args.seed is None else ["--seed", str(args.seed)]
         fleet.start("sim", "sim", [scenario_file, *mode, *seed, *common])
@@ -250,6 +266,7 @@ def _run(
         shell.close()
     summary = monitor.summary() | {"outcome": outcome, "run_dir": str(run_dir)}
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=_jsonable))
+    (run_dir / "trace.json").write_text(json.dumps(monitor.trace()))
     reporter.summary(monitor, outcome)
     return 0 if outcome == "success" else 1
 

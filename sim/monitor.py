@@ -10,10 +10,12 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+import msgspec
+
 from messages.central import Assignment
 from messages.scenario import Scenario
 from messages.sim import Truth
-from messages.vehicle import Mode, VehicleState
+from messages.vehicle import Health, PathPlan, VehicleState
 
 NS = 1e9
 
@@ -49,13 +51,44 @@ class RunMonitor:
         self.states: dict[int, VehicleState] = {}
         self.travelled_m: dict[int, float] = {v.id: 0.0 for v in scenario.vehicles}
         self.events: list[str] = []
+        self.assignments: list[Assignment] = []
+        self.health: dict[int, Health] = {}
+        self.health_events: list[dict[str, Any]] = []
+        # traces for plots: vehicle -> [(t_s, x_m, y_m)], and planned paths [(t_s, points)]
+        self.true_xy: dict[int, list[tuple[float, float, float]]] = {}
+        self.estimated_xy: dict[int, list[tuple[float, float, float]]] = {}
+        self.paths: dict[int, list[tuple[float, list[tuple[float, float]]]]] = {}
 
     @property
     def sim_time_s(self) -> float:
         return self.truth.sim_time_ns / NS if self.truth else 0.0
 
     def feed(self, message: Any) -> None:
-        if isinstance(message, Truth):
+        if isinstance(message, Health):
+            last = self.health.get(message.vehicle_id)
+            if last is None or (last.level, last.fault_codes) != (
+                message.level,
+                message.fault_codes,
+            ):
+                self.health[message.vehicle_id] = message
+                self.health_events.append(
+                    {
+                        "t_s": message.header.stamp_ns / NS,
+                        "vehicle_id": message.vehicle_id,
+                        "level": message.level.value,
+                        "fault_codes": list(message.fault_codes),
+                    }
+                )
+                if message.level.value != "ok" or last is not None:
+                    self.events.append(
+                        f"{message.header.stamp_ns / NS:6.2f} s  vehicle {message.vehicle_id} "
+                        f"health {message.level.value} {list(message.fault_codes)}"
+                    )
+        elif isinstance(message, PathPlan):
+            self.paths.setdefault(message.vehicle_id, []).append(
+                (message.header.stamp_ns / NS, [(p[0], p[1]) for p in message.points_xy])
+            )
+        elif isinstance(message, Truth):
             self._on_truth(message)
         elif isinstance(message, VehicleState):
             self._on_state(message)
@@ -73,6 +106,10 @@ class RunMonitor:
                     math.hypot(pose.x_m - before.x_m, pose.y_m - before.y_m)
                 )
         self.truth = truth
+        for pose in truth.vehicles:
+            self.true_xy.setdefault(pose.vehicle_id, []).append(
+                (truth.sim_time_ns / NS, pose.x_m, pose.y_m)
+            )
         for target in truth.targets:
             progress = self.targets.get(target.target_id)
             if progress is not None and target.appeared and progress.appeared_s is None:
@@ -88,21 +125,29 @@ class RunMonitor:
                 )
 
     def _on_state(self, state: VehicleState) -> None:
+        """Arrivals: each target in the vehicle's visited_ids that it was sent to."""
         self.states[state.vehicle_id] = state
-        progress = self.targets.get(state.task_id)
-        if (
-            progress is None
-            or state.mode != Mode.ARRIVED
-            or state.vehicle_id not in progress.vehicle_ids
-            or state.vehicle_id in progress.arrivals_s
-            or self.truth is None
-        ):
+        self.estimated_xy.setdefault(state.vehicle_id, []).append(
+            (state.header.stamp_ns / NS, state.x_m, state.y_m)
+        )
+        if self.truth is None:
             return
         pose = next((p for p in self.truth.vehicles if p.vehicle_id == state.vehicle_id), None)
-        if pose is None:
-            return
+        for target_id in state.visited_ids:
+            progress = self.targets.get(target_id)
+            if (
+                pose is None
+                or progress is None
+                or state.vehicle_id not in progress.vehicle_ids
+                or state.vehicle_id in progress.arrivals_s
+            ):
+                continue
+            self._arrive(
+                progress, state, math.hypot(pose.x_m - progress.x_m, pose.y_m - progress.y_m)
+            )
+
+    def _arrive(self, progress: TargetProgress, state: VehicleState, error_m: float) -> None:
         arrived_s = state.header.stamp_ns / NS
-        error_m = math.hypot(pose.x_m - progress.x_m, pose.y_m - progress.y_m)
         progress.arrivals_s[state.vehicle_id] = arrived_s
         progress.arrival_errors_m[state.vehicle_id] = error_m
         self.events.append(
@@ -118,21 +163,31 @@ class RunMonitor:
             self.events.append(f"{progress.reached_s:6.2f} s  target {progress.target_id} reached")
 
     def _on_assignment(self, assignment: Assignment) -> None:
-        progress = self.targets.get(assignment.target_id)
-        if progress is None or not assignment.vehicle_id:
-            return
-        progress.vehicle_id = assignment.vehicle_id
-        progress.vehicle_ids = list(assignment.vehicle_ids or (assignment.vehicle_id,))
-        progress.scheduled_s = {v: t / NS for v, t in assignment.arrivals_ns.items()}
-        progress.free_vehicles = list(assignment.free_vehicles)
-        progress.bids_m = {
-            v: (c.path_length_m if c.reachable else None) for v, c in assignment.bids.items()
-        }
-        progress.path_length_m = progress.bids_m.get(assignment.vehicle_id)
-        progress.distance_at_assignment_m = self.travelled_m.get(assignment.vehicle_id, 0.0)
+        self.assignments.append(assignment)
+        routes = assignment.routes or (
+            {assignment.vehicle_id: (assignment.target_id,)} if assignment.vehicle_id else {}
+        )
+        for route in routes.values():
+            for target_id in route:
+                progress = self.targets.get(target_id)
+                if progress is None or progress.reached_s is not None:
+                    continue
+                units = [v for v, r in routes.items() if target_id in r]
+                if progress.vehicle_ids != units:
+                    progress.vehicle_ids = units
+                    progress.vehicle_id = units[0]
+                    progress.distance_at_assignment_m = self.travelled_m.get(units[0], 0.0)
+                progress.scheduled_s = {v: t / NS for v, t in assignment.arrivals_ns.items()}
+        first = self.targets.get(assignment.target_id)
+        if first is not None and assignment.bids:
+            first.free_vehicles = list(assignment.free_vehicles)
+            first.bids_m = {
+                v: (c.path_length_m if c.reachable else None) for v, c in assignment.bids.items()
+            }
+            first.path_length_m = first.bids_m.get(first.vehicle_id)
         self.events.append(
-            f"{self.sim_time_s:6.2f} s  target {assignment.target_id} -> vehicle "
-            f"{','.join(map(str, progress.vehicle_ids))} (path {progress.path_length_m or 0:.2f} m)"
+            f"{self.sim_time_s:6.2f} s  {assignment.method}: "
+            + ", ".join(f"{v}->{'/'.join(r)}" for v, r in sorted(routes.items()))
         )
 
     # -- verdict ---------------------------------------------------------------------------
@@ -150,6 +205,26 @@ class RunMonitor:
     @property
     def timed_out(self) -> bool:
         return self.sim_time_s >= self.scenario.success.time_limit_s
+
+    def trace(self) -> dict[str, Any]:
+        """Everything `swarm plot` draws: true, estimated and planned paths per vehicle."""
+        return {
+            "scenario": self.scenario.name,
+            "obstacles": [
+                [b.xmin_m, b.ymin_m, b.xmax_m, b.ymax_m, b.known]
+                for b in self.scenario.map.obstacles
+            ],
+            "map": [self.scenario.map.width_m, self.scenario.map.height_m],
+            "targets": {t.target_id: [t.x_m, t.y_m] for t in self.targets.values()},
+            "vehicles": {
+                str(v.id): {
+                    "true": self.true_xy.get(v.id, []),
+                    "estimated": self.estimated_xy.get(v.id, []),
+                    "paths": self.paths.get(v.id, []),
+                }
+                for v in self.scenario.vehicles
+            },
+        }
 
     def summary(self) -> dict[str, Any]:
         final_errors: dict[int, float | None] = {}
@@ -180,4 +255,6 @@ class RunMonitor:
                 for v in self.scenario.vehicles
             ],
             "events": self.events,
+            "assignments": [msgspec.to_builtins(a) for a in self.assignments],
+            "health_events": self.health_events,
         }

@@ -8,25 +8,28 @@ and tests drive it.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
 from messages.header import Stamper
 from messages.keys import Keys
-from messages.scenario import Scenario
+from messages.scenario import FaultSpec, Scenario
 from messages.sim import (
     Actuation,
     CameraFrame,
     Clock,
+    FaultList,
     Fix,
+    InjectFault,
     Sensors,
     TruePose,
     TrueTarget,
     Truth,
 )
 from sim.config import SimConfig
+from sim.faults import FaultSchedule
 from sim.vehicles.diffdrive import DiffDriveParams, DiffDriveState, step
 from sim.world import World
 
@@ -39,8 +42,6 @@ class SimVehicle:
 
     vehicle_id: int
     state: DiffDriveState
-    radius_left_m: float
-    radius_right_m: float
     duty_left: float = 0.0
     duty_right: float = 0.0
     measured_left_radps: float = 0.0
@@ -48,6 +49,8 @@ class SimVehicle:
     distance_m: float = 0.0
     collisions: int = 0
     in_collision: bool = False
+    battery: float = 1.0
+    last_actuation_s: float = 0.0
 
 
 @dataclass
@@ -62,6 +65,7 @@ class SimNode:
     tick: int = 0
     late_ticks: int = 0
     vehicles: dict[int, SimVehicle] = field(default_factory=dict)
+    faults: FaultSchedule = field(default_factory=FaultSchedule)
 
     def __post_init__(self) -> None:
         vp = self.scenario.vehicle
@@ -78,12 +82,12 @@ class SimNode:
         self.camera_every = max(
             1, int(round(1.0 / (self.config.camera_rate_hz * self.config.dt_s)))
         )
+        for fault in self.scenario.faults:
+            self.faults.add(fault, 0.0, relative=False)
         for spec in self.scenario.vehicles:
             self.vehicles[spec.id] = SimVehicle(
                 vehicle_id=spec.id,
                 state=DiffDriveState(x_m=spec.x_m, y_m=spec.y_m, yaw_rad=spec.yaw_rad),
-                radius_left_m=vp.wheel_radius_m,
-                radius_right_m=vp.wheel_radius_m,
             )
 
     @property
@@ -114,6 +118,8 @@ class SimNode:
         if self.tick % self.camera_every == 0:
             out.append((self.keys.camera, self._camera_frame(now)))
         for vehicle in self.vehicles.values():
+            if self.link_dropped(vehicle.vehicle_id):
+                continue
             key = self.keys.sensors(vehicle.vehicle_id)
             out.append((key, self._sensors(vehicle, key, now)))
         out.append((self.keys.truth, self.truth()))
@@ -121,40 +127,79 @@ class SimNode:
 
     def advance(self, actuations: dict[int, Actuation]) -> None:
         """Apply the newest actuation per vehicle (others keep their last) and step to tick+1."""
+        now_s = self.time_s
         for vehicle_id, actuation in actuations.items():
             vehicle = self.vehicles.get(vehicle_id)
-            if vehicle is not None:
+            if vehicle is not None and not self.link_dropped(vehicle_id):
                 vehicle.duty_left = _clip(actuation.duty_left)
                 vehicle.duty_right = _clip(actuation.duty_right)
+                vehicle.last_actuation_s = now_s
+        for vehicle in self.vehicles.values():
+            if now_s - vehicle.last_actuation_s > self.config.actuation_timeout_s:
+                vehicle.duty_left = vehicle.duty_right = 0.0  # the vehicle's own watchdog
+        for fault in self.faults.fire_once(now_s, "kidnap"):
+            vehicle = self.vehicles[fault.vehicle]
+            vehicle.state = replace(
+                vehicle.state,
+                x_m=vehicle.state.x_m + fault.dx_m,
+                y_m=vehicle.state.y_m + fault.dy_m,
+            )
+        for vehicle in self.vehicles.values():
+            self._step_vehicle(vehicle, now_s)
+        self.tick += 1
+
+    def inject(self, message: InjectFault) -> FaultSpec:
+        """A fault from the operator, from now (relative) or at its absolute sim time."""
+        return self.faults.add(message.fault, self.time_s, message.relative)
+
+    def fault_list(self) -> FaultList:
+        key = self.keys.faults
+        return FaultList(
+            header=self.stamper.header(key, self.time_ns),
+            faults=tuple(self.faults.faults),
+            active=tuple(f.active(self.time_s) for f in self.faults.faults),
+        )
+
+    def link_dropped(self, vehicle_id: int) -> bool:
+        return self.faults.any_active(vehicle_id, self.time_s, "link_drop") is not None
+
+    def _step_vehicle(self, vehicle: SimVehicle, now_s: float) -> None:
+        """Physics of one vehicle over one tick, with the faults in force."""
+        vid, nominal = vehicle.vehicle_id, self.params.wheel_radius_m
+        radii = {"left": nominal, "right": nominal}
+        for fault in self.faults.active(vid, now_s, "wheel_radius"):
+            radii[fault.wheel] = nominal * fault.scale
+        duty = {"left": vehicle.duty_left, "right": vehicle.duty_right}
+        stopped = {f.wheel for f in self.faults.active(vid, now_s, "wheel_blocked")}
+        for fault in self.faults.active(vid, now_s, "motor_dead"):
+            duty[fault.wheel] = 0.0
+        for wheel in stopped:
+            duty[wheel] = 0.0
+        drain = sum(f.rate_per_s for f in self.faults.active(vid, now_s, "battery_drain"))
+        vehicle.battery = max(0.0, vehicle.battery - drain * self.config.dt_s)
         substeps = self.config.physics_substeps
         dt = self.config.dt_s / substeps
-        for vehicle in self.vehicles.values():
-            sum_left = sum_right = 0.0
-            for _ in range(substeps):
-                before = vehicle.state
-                vehicle.state = step(
-                    before,
-                    self.params,
-                    vehicle.duty_left,
-                    vehicle.duty_right,
-                    dt,
-                    vehicle.radius_left_m,
-                    vehicle.radius_right_m,
-                )
-                sum_left += 0.5 * (before.wheel_left_radps + vehicle.state.wheel_left_radps)
-                sum_right += 0.5 * (before.wheel_right_radps + vehicle.state.wheel_right_radps)
-                vehicle.distance_m += math.hypot(
-                    vehicle.state.x_m - before.x_m, vehicle.state.y_m - before.y_m
-                )
-            vehicle.measured_left_radps = sum_left / substeps
-            vehicle.measured_right_radps = sum_right / substeps
-            hit = self.world.in_collision(
-                vehicle.state.x_m, vehicle.state.y_m, self.params.body_radius_m
+        sum_left = sum_right = 0.0
+        for _ in range(substeps):
+            before = vehicle.state
+            if stopped:
+                before = replace(before, **{f"wheel_{w}_radps": 0.0 for w in stopped})
+            vehicle.state = step(
+                before, self.params, duty["left"], duty["right"], dt, radii["left"], radii["right"]
             )
-            if hit and not vehicle.in_collision:
-                vehicle.collisions += 1
-            vehicle.in_collision = hit
-        self.tick += 1
+            sum_left += 0.5 * (before.wheel_left_radps + vehicle.state.wheel_left_radps)
+            sum_right += 0.5 * (before.wheel_right_radps + vehicle.state.wheel_right_radps)
+            vehicle.distance_m += math.hypot(
+                vehicle.state.x_m - before.x_m, vehicle.state.y_m - before.y_m
+            )
+        vehicle.measured_left_radps = sum_left / substeps
+        vehicle.measured_right_radps = sum_right / substeps
+        hit = self.world.in_collision(
+            vehicle.state.x_m, vehicle.state.y_m, self.params.body_radius_m
+        )
+        if hit and not vehicle.in_collision:
+            vehicle.collisions += 1
+        vehicle.in_collision = hit
 
     def truth(self) -> Truth:
         key = self.keys.truth
@@ -183,27 +228,44 @@ class SimNode:
         )
 
     def _sensors(self, vehicle: SimVehicle, key: str, now: int) -> Sensors:
-        noise = self.config.encoder_std_radps
+        now_s, vid = now / NS, vehicle.vehicle_id
+        noise = self.config.encoder_std_radps + sum(
+            f.std_radps for f in self.faults.active(vid, now_s, "encoder_noise")
+        )
         left = vehicle.measured_left_radps + float(self.rng.normal(0.0, noise))
         right = vehicle.measured_right_radps + float(self.rng.normal(0.0, noise))
+        valid = self.faults.any_active(vid, now_s, "encoder_loss") is None
         radius = self.config.range_radius_m
         hits = self.world.range_hits(vehicle.state.x_m, vehicle.state.y_m, radius)
         return Sensors(
             header=self.stamper.header(key, now),
             tick=self.tick,
-            vehicle_id=vehicle.vehicle_id,
-            wheel_left_radps=left,
-            wheel_right_radps=right,
+            vehicle_id=vid,
+            wheel_left_radps=left if valid else 0.0,
+            wheel_right_radps=right if valid else 0.0,
             range_hits_xy=hits,
             range_radius_m=radius,
+            encoders_valid=valid,
+            battery_fraction=vehicle.battery,
         )
 
     def _camera_frame(self, now: int) -> CameraFrame:
         std = self.config.camera_std_m
         fixes: list[Fix] = []
-        seen: list[tuple[str, str, float, float]] = [
-            ("vehicle", str(v.vehicle_id), v.state.x_m, v.state.y_m) for v in self.vehicles.values()
-        ]
+        now_s = now / NS
+        seen: list[tuple[str, str, float, float]] = []
+        for v in self.vehicles.values():
+            if self.faults.any_active(v.vehicle_id, now_s, "camera_dropout"):
+                continue
+            bias = self.faults.active(v.vehicle_id, now_s, "camera_bias")
+            seen.append(
+                (
+                    "vehicle",
+                    str(v.vehicle_id),
+                    v.state.x_m + sum(f.dx_m for f in bias),
+                    v.state.y_m + sum(f.dy_m for f in bias),
+                )
+            )
         seen += [
             ("target", t.id, t.x_m, t.y_m)
             for t in self.scenario.targets

@@ -18,7 +18,7 @@ import zenoh
 
 from messages.keys import Keys, id_from_key
 from messages.scenario import ScenarioError, load_scenario
-from messages.sim import Actuation
+from messages.sim import Actuation, InjectFault
 from messages.transport import (
     Shell,
     add_connection_args,
@@ -102,6 +102,8 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     shell.watch_alive(keys.alive_all("agent"), peers.on_change)
     shell.watch_alive(keys.alive_all("central"), peers.on_change)
     shell.subscribe(keys.actuation_all, Actuation)
+    shell.subscribe(keys.faults, InjectFault)
+    shell.serve(f"{keys.faults}/list", node.fault_list)
     scenario_bytes = text.encode("utf-8")
     shell.serve(keys.scenario, lambda: scenario_bytes)
     shell.announce()
@@ -137,7 +139,7 @@ def _run(shell: Shell, node: SimNode, peers: AlivePeers, time_limit_s: float) ->
             node.late_ticks += late
         else:
             next_tick = start_wall + (node.tick + 1) * dt_wall
-            answers = _collect_until(shell, next_tick)
+            answers = _collect_until(shell, node, next_tick)
         latest.update(answers)
         node.advance(latest)
         latest = {} if node.lockstep else latest
@@ -154,7 +156,7 @@ def _collect_lockstep(
     deadline = time.monotonic() + node.config.lockstep_timeout_s
     answers: dict[int, Actuation] = {}
     while not shell.stop.is_set():
-        live = peers.live_agents() & set(node.vehicles)
+        live = {v for v in peers.live_agents() & set(node.vehicles) if not node.link_dropped(v)}
         if not live:  # nobody to wait for: keep wall-clock pace rather than racing ahead
             shell.stop.wait(node.config.dt_s / node.config.realtime_speed)
             return answers, 0
@@ -169,10 +171,12 @@ def _collect_lockstep(
             message = item.message
             if isinstance(message, Actuation) and message.tick == node.tick:
                 answers[message.vehicle_id] = message
+            elif isinstance(message, InjectFault):
+                _LOG.warning("fault injected: %s", node.inject(message))
     return answers, 0
 
 
-def _collect_until(shell: Shell, wall_deadline: float) -> dict[int, Actuation]:
+def _collect_until(shell: Shell, node: SimNode, wall_deadline: float) -> dict[int, Actuation]:
     answers: dict[int, Actuation] = {}
     while not shell.stop.is_set():
         remaining = wall_deadline - time.monotonic()
@@ -181,6 +185,8 @@ def _collect_until(shell: Shell, wall_deadline: float) -> dict[int, Actuation]:
         for item in shell.drain(first_timeout_s=remaining):
             if isinstance(item.message, Actuation):
                 answers[item.message.vehicle_id] = item.message
+            elif isinstance(item.message, InjectFault):
+                _LOG.warning("fault injected: %s", node.inject(item.message))
     return answers
 
 

@@ -15,6 +15,8 @@ from typing import Any
 import numpy as np
 from scipy import ndimage
 
+from messages.scenario import MapSpec
+
 # Slack on "distance <= radius" comparisons so that a radius that is an exact multiple of the
 # cell size is not lost to floating-point rounding (units: cells).
 _DISTANCE_SLACK_CELLS = 1e-9
@@ -197,3 +199,10 @@ class OccupancyGrid:
         if changed.size:
             self._planner = None
         return changed
+
+
+def scenario_grid(world: MapSpec, inflation_radius_m: float) -> OccupancyGrid:
+    """The map of a scenario's known obstacles, inflated by inflation_radius_m."""
+    spec = GridSpec.covering(world.width_m, world.height_m, world.cell_m)
+    boxes = [(b.xmin_m, b.ymin_m, b.xmax_m, b.ymax_m) for b in world.obstacles if b.known]
+    return OccupancyGrid.from_boxes(spec, boxes, inflation_radius_m)

@@ -116,7 +116,10 @@ def test_bid_is_the_own_path_length_and_only_when_free() -> None:
     loop.step()
     loop.extra = [request]
     (busy,) = [m for _, m in loop.step() if isinstance(m, Bid)]
-    assert not busy.available and busy.costs == ()
+    assert not busy.available and len(busy.costs) == 2  # busy, but central may reallocate it
+    loop.extra = [Land(header=H, vehicle_id=1, command_id=2), request]
+    (landed,) = [m for _, m in loop.step() if isinstance(m, Bid)]
+    assert not landed.available and landed.costs == ()
 
 
 def test_an_unseen_wall_is_mapped_and_driven_around() -> None:
@@ -151,3 +154,30 @@ def test_the_replan_is_incremental_and_optimal_on_the_new_map() -> None:
     expected = dijkstra_lengths(grid.inflated, start)[grid.spec.world_to_cell(5.0, 1.5)]
     assert repaired.length_cells == pytest.approx(expected, rel=1e-9)
     assert repaired.expanded == 0  # the replan already closed this start: nothing new to do
+
+
+def test_with_central_lost_it_finishes_the_current_target_then_holds() -> None:
+    from messages.command import FollowRoute, RouteStop
+
+    loop = Loop(corridor(False))
+    stops = (RouteStop(target_id="A", x_m=3.0, y_m=1.5), RouteStop(target_id="B", x_m=5.0, y_m=1.5))
+    loop.extra = [FollowRoute(header=H, vehicle_id=1, command_id=1, stops=stops)]
+    loop.step()
+    loop.agent.set_central_alive(False)  # from 0 s; the failsafe counts after 5 s
+    loop.run_until(lambda: loop.agent.mode == Mode.HOLDING, 60.0)
+    assert loop.agent.mode == Mode.HOLDING and loop.agent.visited == ["A"]
+    assert math.dist(loop.true_xy(), (3.0, 1.5)) < 0.1
+
+
+def test_with_central_back_the_route_goes_on() -> None:
+    from messages.command import FollowRoute, RouteStop
+
+    loop = Loop(corridor(False))
+    stops = (RouteStop(target_id="A", x_m=3.0, y_m=1.5), RouteStop(target_id="B", x_m=5.0, y_m=1.5))
+    loop.extra = [FollowRoute(header=H, vehicle_id=1, command_id=1, stops=stops)]
+    loop.step()
+    loop.agent.set_central_alive(False)
+    loop.run_until(lambda: loop.sim.time_s > 2.0, 10.0)
+    loop.agent.set_central_alive(True)
+    loop.run_until(lambda: loop.agent.mode == Mode.ARRIVED, 60.0)
+    assert loop.agent.visited == ["A", "B"]

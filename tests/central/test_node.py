@@ -22,7 +22,14 @@ def header(stamp_ns: int = 0, sender: str = "x/0") -> Header:
     return Header(stamp_ns=stamp_ns, sender=sender, seq=0)
 
 
-def state(vid: int, mode: Mode = Mode.IDLE, task: str = "", stamp_ns: int = 0) -> VehicleState:
+def state(
+    vid: int,
+    mode: Mode = Mode.IDLE,
+    task: str = "",
+    stamp_ns: int = 0,
+    visited: tuple[str, ...] = (),
+    acked: int = -1,
+) -> VehicleState:
     return VehicleState(
         header=header(stamp_ns, f"agent/{vid}"),
         vehicle_id=vid,
@@ -36,6 +43,8 @@ def state(vid: int, mode: Mode = Mode.IDLE, task: str = "", stamp_ns: int = 0) -
         carrot_y_m=0.0,
         mode=mode,
         task_id=task,
+        visited_ids=visited,
+        last_command_id=acked,
     )
 
 
@@ -55,7 +64,9 @@ def of_type(out: list[tuple[str, Any]], kind: type) -> list[tuple[str, Any]]:
 
 @pytest.fixture
 def node() -> CentralNode:
-    central = CentralNode(CentralConfig(bid_deadline_s=2.0, command_retry_s=1.0), KEYS)
+    central = CentralNode(
+        CentralConfig(bid_deadline_s=2.0, command_retry_s=1.0, mode="closest"), KEYS
+    )
     for vid in (1, 2, 3):
         central.on_alive(vid, True)
         central.handle(0.0, state(vid))
@@ -105,7 +116,7 @@ def test_busy_vehicle_is_not_asked_and_becomes_free_on_arrival(node: CentralNode
     second = open_round(node, "T2", now=0.2)
     assert node.round is not None and node.round.asked == {2, 3}
     node.handle(0.3, state(1, Mode.GOING, "T1"))
-    node.handle(0.4, state(1, Mode.ARRIVED, "T1", stamp_ns=5 * 10**9))
+    node.handle(0.4, state(1, Mode.ARRIVED, "T1", stamp_ns=5 * 10**9, visited=("T1",)))
     assert node.targets["T1"].status == "reached" and node.targets["T1"].reached_ns == 5 * 10**9
     assert 1 in node.free_vehicles()
     assert second.round_id == first.round_id + 1
@@ -127,7 +138,9 @@ def test_goto_is_resent_until_acknowledged(node: CentralNode) -> None:
     assert of_type(node.tick(0.5), GoTo) == []
     ((_, again),) = of_type(node.tick(1.2), GoTo)
     assert again.target_id == "T1"
-    node.handle(1.3, state(1, Mode.GOING, "T1"))
+    node.handle(1.3, state(1, Mode.GOING, "T1", acked=again.command_id - 1))  # an older one
+    assert len(of_type(node.tick(2.3), GoTo)) == 1
+    node.handle(2.4, state(1, Mode.GOING, "T1", acked=again.command_id))
     assert of_type(node.tick(5.0), GoTo) == []
 
 
@@ -171,8 +184,118 @@ def test_a_rendezvous_sends_k_units_with_one_arrival_time() -> None:
     assert set(gotos) == {1, 2}
     arrive = 4 * 10**9 + int(13.0 * 1e9)  # seen at 4 s, slowest chosen needs 12 s, margin 1 s
     assert {g.arrive_at_ns for g in gotos.values()} == {arrive}
-    central.handle(1.0, state(1, Mode.ARRIVED, "R", stamp_ns=arrive))
+    central.handle(1.0, state(1, Mode.ARRIVED, "R", stamp_ns=arrive, visited=("R",)))
     assert central.targets["R"].status == "assigned"  # one of two is there
-    central.handle(1.0, state(2, Mode.ARRIVED, "R", stamp_ns=arrive + 10**8))
+    central.handle(1.0, state(2, Mode.ARRIVED, "R", stamp_ns=arrive + 10**8, visited=("R",)))
     assert central.targets["R"].status == "reached"
     assert central.targets["R"].reached_ns == arrive + 10**8
+
+
+def _multi_bid(vid: int, round_id: int, lengths: dict[str, float]) -> Bid:
+    costs = tuple(BidCost(target_id=t, reachable=True, path_length_m=v) for t, v in lengths.items())
+    return Bid(header=header(), vehicle_id=vid, round_id=round_id, available=True, costs=costs)
+
+
+def _fleet(mode: str, objective: str = "minsum") -> CentralNode:
+    central = CentralNode(CentralConfig(mode=mode, objective=objective), KEYS)  # type: ignore[arg-type]
+    for vid in (1, 2):
+        central.on_alive(vid, True)
+        central.handle(0.0, state(vid))
+    return central
+
+
+def test_auction_mode_reallocates_every_known_target_when_one_appears() -> None:
+    central = _fleet("auction")
+    (request,) = [m for _, m in of_type(central.handle(0.0, sighting("A")), BidRequest)]
+    central.handle(0.1, _multi_bid(1, request.round_id, {"A": 1.0}))
+    out = central.handle(0.1, _multi_bid(2, request.round_id, {"A": 2.0}))
+    assert [m.vehicle_id for _, m in of_type(out, GoTo)] == [1]
+    central.handle(0.2, state(1, Mode.GOING, "A", acked=1))
+    # B appears: unit 1 is far better at B, unit 2 only a little worse at A: they swap
+    (request,) = [m for _, m in of_type(central.handle(0.3, sighting("B")), BidRequest)]
+    assert {t.target_id for t in request.targets} == {"A", "B"}
+    central.handle(0.4, _multi_bid(1, request.round_id, {"A": 1.0, "B": 1.0}))
+    out = central.handle(0.4, _multi_bid(2, request.round_id, {"A": 1.5, "B": 9.0}))
+    gotos = {m.vehicle_id: m.target_id for _, m in of_type(out, GoTo)}
+    assert gotos == {1: "B", 2: "A"}
+
+
+def test_routes_mode_gives_many_targets_per_unit_and_minmax_balances() -> None:
+    import numpy as np
+
+    from messages.command import FollowRoute
+
+    positions = {"A": (1.0, 0.0), "B": (2.0, 0.0), "C": (3.0, 0.0), "D": (4.0, 0.0)}
+    central = _fleet("routes", "minmax")
+    fixes = tuple(
+        Fix(object_kind="target", object_id=t, x_m=x, y_m=y) for t, (x, y) in positions.items()
+    )
+    frame = CameraFrame(header=header(), capture_ns=10**9, fixes=fixes, position_std_m=0.01)
+    (request,) = [m for _, m in of_type(central.handle(0.0, frame), BidRequest)]
+    assert {t.target_id for t in request.targets} == set(positions)
+    starts = {1: np.array([0.0, 0.0]), 2: np.array([5.0, 0.0])}  # both ends of the line
+    out: list[tuple[str, Any]] = []
+    for vid, xy in starts.items():
+        out += central.handle(
+            0.1,
+            _multi_bid(
+                vid,
+                request.round_id,
+                {t: float(np.hypot(*(np.array(p) - xy))) for t, p in positions.items()},
+            ),
+        )
+    routes = {m.vehicle_id: [s.target_id for s in m.stops] for _, m in of_type(out, FollowRoute)}
+    assert routes == {1: ["A", "B"], 2: ["D", "C"]}
+    central.handle(0.3, state(1, Mode.GOING, "B", visited=("A",), acked=99))
+    assert central.targets["A"].status == "reached" and central.vehicles[1].plan == ["B"]
+
+
+def _health(vid: int, level: str, *codes: str) -> Any:
+    from messages.vehicle import Health, HealthLevel
+
+    return Health(
+        header=header(), vehicle_id=vid, level=HealthLevel(level), fault_codes=codes, detail="test"
+    )
+
+
+def test_a_critical_vehicle_is_landed_and_its_target_goes_to_another(node: CentralNode) -> None:
+    from messages.command import Land
+
+    request = open_round(node)
+    for vid, length in ((1, 1.0), (2, 2.0), (3, 3.0)):
+        node.handle(0.1, bid(vid, request.round_id, "T1", length))
+    assert node.vehicles[1].plan == ["T1"]
+    out = node.handle(0.2, _health(1, "critical", "wheel_blocked"))
+    ((key, _),) = of_type(out, Land)
+    assert key == KEYS.command(1)
+    retry = [m for _, m in of_type(out, BidRequest)]
+    assert retry and node.round is not None and node.round.asked == {2, 3}
+    assert any("vehicle 1 is critical (wheel_blocked)" in w for w in node.status().warnings)
+    node.handle(0.3, bid(2, retry[0].round_id, "T1", 2.0))
+    ((key, _),) = of_type(node.handle(0.3, bid(3, retry[0].round_id, "T1", 3.0)), GoTo)
+    assert key == KEYS.command(2)
+    assert node.status().vehicles[0].health.value == "critical"
+
+
+def test_a_degraded_vehicle_is_used_only_when_no_healthy_one_can(node: CentralNode) -> None:
+    node.handle(0.0, _health(1, "degraded", "camera_stale"))
+    request = open_round(node)
+    node.handle(0.1, bid(1, request.round_id, "T1", 1.0))  # closest, but degraded
+    node.handle(0.1, bid(2, request.round_id, "T1", 5.0))
+    ((key, _),) = of_type(node.handle(0.1, bid(3, request.round_id, "T1", None)), GoTo)
+    assert key == KEYS.command(2)
+    request = open_round(node, "T2", now=0.2)
+    node.handle(0.3, bid(1, request.round_id, "T2", 1.0))
+    ((key, _),) = of_type(node.handle(0.3, bid(3, request.round_id, "T2", None)), GoTo)
+    assert key == KEYS.command(1)  # only the degraded one can reach T2
+
+
+def test_a_silent_vehicle_loses_its_target(node: CentralNode) -> None:
+    request = open_round(node)
+    for vid, length in ((1, 1.0), (2, 2.0), (3, 3.0)):
+        node.handle(0.1, bid(vid, request.round_id, "T1", length))
+    for now in (1.0, 3.0, 5.5):  # 2 and 3 keep talking, 1 is silent from 0 s
+        node.handle(now, state(2))
+        node.handle(now, state(3))
+    assert node.vehicles[1].silent and node.targets["T1"].status in ("pending", "bidding")
+    assert node.round is not None and 1 not in node.round.asked

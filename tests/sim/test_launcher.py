@@ -28,7 +28,9 @@ def test_vehicles_option_out_of_range_is_refused(count: int) -> None:
 
 def test_a_bad_process_section_is_refused_before_start(tmp_path: Path) -> None:
     bad = tmp_path / "bad.toml"
-    bad.write_text(DEFAULT_SCENARIO.read_text() + "\n[central]\nbid_deadline_s = 0\n")
+    text = DEFAULT_SCENARIO.read_text()
+    assert "\n[central]\n" in text
+    bad.write_text(text.replace("\n[central]\n", "\n[central]\nbid_deadline_s = 0\n"))
     with pytest.raises(ScenarioError, match="central.bid_deadline_s"):
         validate(str(bad), None)
 

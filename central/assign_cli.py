@@ -1,0 +1,180 @@
+"""`swarm assign PROBLEM.json`: allocate targets to units offline, with central's allocators.
+
+PROBLEM.json: {"units": [[x, y], ...], "targets": [[x, y], ...], "objective": "minsum" |
+"minmax"} and optionally "map" (a MovingAI .map file, whose x is the column and y the row as
+in .scen files, or a scenario .toml whose known obstacles are inflated for its vehicles),
+"cell_m" (metres per MovingAI cell, default 1: cell (col, row) covers [col, col+1) x
+[row, row+1) metres) and "closed" (tours back to each unit's start, default false). Without a
+map, costs are straight-line distances. Positions are metres.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import msgspec
+import numpy as np
+
+from agent.config import agent_config
+from agent.planning.grid import GridSpec, OccupancyGrid, scenario_grid
+from agent.planning.movingai import MapFormatError, load_map
+from central.allocate import allocate
+from central.assignment.routes import Objective, RoutingProblem, cost, route_lengths
+from central.costs import PlannerCosts
+from messages.scenario import ScenarioError, load_scenario
+
+Method = Literal["auto", "closest", "auction", "ga", "multi-auction"]
+XY = Annotated[list[float], msgspec.Meta(min_length=2, max_length=2)]
+
+
+class Problem(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    units: Annotated[list[XY], msgspec.Meta(min_length=1)]
+    targets: list[XY]
+    objective: Literal["minsum", "minmax"] = "minsum"
+    map: str | None = None
+    cell_m: Annotated[float, msgspec.Meta(gt=0)] = 1.0
+    closed: bool = False
+
+
+class ProblemError(ValueError):
+    """A problem file that cannot be used; the message says which field and why."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="swarm assign",
+        description="Allocate targets to units offline with central's allocators; prints one "
+        "JSON object: routes (target indices per unit, in unit order), route_lengths, total, "
+        "longest, solve_s.",
+        epilog=__doc__.split("\n\n", 1)[1] if __doc__ else None,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("problem", type=Path, help="PROBLEM.json")
+    parser.add_argument(
+        "--method",
+        choices=("auto", "closest", "auction", "ga", "multi-auction"),
+        default="auto",
+        help="auto: closest for one target, auction while "
+        "targets <= units, the improved auction (routes) beyond (default)",
+    )
+    parser.add_argument(
+        "--objective", choices=("minsum", "minmax"), help="override the problem's objective"
+    )
+    parser.add_argument(
+        "--time-limit",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="time budget of the genetic algorithm (s, default 5)",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="the genetic algorithm's seed")
+    return parser
+
+
+def read_problem(path: Path) -> Problem:
+    try:
+        return msgspec.json.decode(path.read_bytes(), type=Problem)
+    except OSError as err:
+        raise ProblemError(f"cannot read {path}: {err.strerror}") from None
+    except (msgspec.ValidationError, msgspec.DecodeError) as err:
+        raise ProblemError(f"{path}: {err}") from None
+
+
+def cost_model(problem: Problem, base: Path) -> PlannerCosts:
+    """The path-length model: straight lines, or paths on the problem's map."""
+    if problem.map is None:
+        return PlannerCosts(None)
+    map_path = (base / problem.map) if not Path(problem.map).is_absolute() else Path(problem.map)
+    if map_path.suffix == ".toml":
+        scenario, _ = load_scenario(map_path)
+        inflation_m = scenario.vehicle.body_radius_m + agent_config(scenario).inflation_margin_m
+        return PlannerCosts(scenario_grid(scenario.map, inflation_m))
+    blocked = load_map(map_path)
+    rows, cols = blocked.shape
+    spec = GridSpec(0.0, 0.0, problem.cell_m, rows, cols)
+    return PlannerCosts(OccupancyGrid(spec, blocked, blocked.copy()))
+
+
+def solve(
+    problem: Problem,
+    method: Method,
+    objective: Objective,
+    time_limit_s: float,
+    seed: int,
+    costs: PlannerCosts,
+) -> dict[str, Any]:
+    """Allocate; returns the JSON-ready result (routes as target indices per unit)."""
+    units = [(float(x), float(y)) for x, y in problem.units]
+    targets = [(float(x), float(y)) for x, y in problem.targets]
+    began = time.perf_counter()
+    start = costs.from_to(units, targets)
+    between = costs.between(targets)
+    routing = RoutingProblem(start, between, start.copy() if problem.closed else None)
+    solved = time.perf_counter()
+    if method == "ga":
+        from central.assignment.mtsp_ga import solve_ga
+
+        deadline = time.monotonic() + time_limit_s
+        routes = solve_ga(
+            routing,
+            objective,
+            np.random.default_rng(seed),
+            generations=10**9,
+            should_stop=lambda: time.monotonic() >= deadline,
+        )
+        chosen = "ga"
+    else:
+        mode = "routes" if method == "multi-auction" else method
+        ids = [str(i) for i in range(len(targets))]
+        allocation = allocate(
+            mode,
+            objective,
+            ids,
+            targets,
+            {u: list(start[u]) for u in range(len(units))},
+            lambda _points: between,
+        )
+        routes = [[int(t) for t in allocation.plans.get(u, ())] for u in range(len(units))]
+        chosen = "multi-auction" if allocation.method == "routes" else allocation.method
+    solve_s = time.perf_counter() - solved
+    lengths = route_lengths(routing, routes)
+    served = {t for r in routes for t in r}
+    return {
+        "method": chosen,
+        "objective": objective,
+        "routes": routes,
+        "route_lengths": [float(v) for v in lengths],
+        "total": float(lengths.sum()),
+        "longest": float(lengths.max(initial=0.0)),
+        "unassigned": [t for t in range(len(targets)) if t not in served],
+        "cost": cost(routing, routes, objective),
+        "costs_s": solved - began,
+        "solve_s": solve_s,
+    }
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        problem = read_problem(args.problem)
+        costs = cost_model(problem, args.problem.parent)
+    except (ProblemError, ScenarioError, MapFormatError, OSError) as err:
+        print(f"swarm assign: {err}", file=sys.stderr)
+        return 2
+    objective = args.objective or problem.objective
+    result = solve(problem, args.method, objective, args.time_limit, args.seed, costs)
+    if any(math.isinf(v) for v in result["route_lengths"]):
+        print("swarm assign: some targets cannot be reached from any unit", file=sys.stderr)
+    print(json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

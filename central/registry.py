@@ -1,0 +1,110 @@
+"""Central's registry: what it knows of each vehicle and target, and its status view."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from messages.central import CentralStatus, TargetEntry, VehicleEntry
+from messages.header import Header
+from messages.vehicle import Bid, HealthLevel, Mode, VehicleState
+
+Point = tuple[float, float]
+
+
+@dataclass
+class VehicleRecord:
+    vehicle_id: int
+    alive: bool = False
+    state: VehicleState | None = None
+    health: HealthLevel = HealthLevel.OK
+    fault_codes: tuple[str, ...] = ()
+    last_state_s: float = -math.inf  # host clock of the newest state
+    silent: bool = False  # no state for state_timeout_s: treated as lost
+    plan: list[str] = field(default_factory=list)  # targets given and not reached, in order
+    command: Any = None  # the last command sent, resent until acknowledged
+    acknowledged: bool = True
+    last_sent_s: float = -math.inf
+
+
+@dataclass
+class TargetRecord:
+    target_id: str
+    x_m: float
+    y_m: float
+    seen_ns: int
+    units: int = 1  # > 1: a rendezvous of that many units
+    stagger_s: float = 0.0
+    status: str = "pending"  # pending | bidding | assigned | reached
+    vehicle_ids: list[int] = field(default_factory=list)
+    arrive_at_ns: dict[int, int] = field(default_factory=dict)  # rendezvous times
+    arrived_ns: dict[int, int] = field(default_factory=dict)
+    reached_ns: int = 0
+    retry_after_s: float = -math.inf
+
+    @property
+    def vehicle_id(self) -> int:
+        return self.vehicle_ids[0] if self.vehicle_ids else 0
+
+    @property
+    def xy(self) -> Point:
+        return (self.x_m, self.y_m)
+
+
+@dataclass
+class BidRound:
+    round_id: int
+    target_ids: tuple[str, ...]
+    asked: set[int]
+    deadline_s: float
+    rendezvous: bool
+    bids: dict[int, Bid] = field(default_factory=dict)
+
+
+def build_status(
+    header: Header,
+    vehicles: Mapping[int, VehicleRecord],
+    targets: Mapping[str, TargetRecord],
+    mode: str,
+    objective: str,
+    warnings: Sequence[str],
+) -> CentralStatus:
+    """Central's view of the fleet, for `swarm status`."""
+    rows = []
+    for record in sorted(vehicles.values(), key=lambda r: r.vehicle_id):
+        state = record.state
+        rows.append(
+            VehicleEntry(
+                vehicle_id=record.vehicle_id,
+                alive=record.alive and not record.silent,
+                x_m=state.x_m if state else math.nan,
+                y_m=state.y_m if state else math.nan,
+                yaw_rad=state.yaw_rad if state else math.nan,
+                mode=state.mode if state else Mode.IDLE,
+                task_id=record.plan[0] if record.plan else "",
+                health=record.health,
+                last_seen_ns=state.header.stamp_ns if state else 0,
+            )
+        )
+    entries = tuple(
+        TargetEntry(
+            target_id=t.target_id,
+            x_m=t.x_m,
+            y_m=t.y_m,
+            status=t.status,
+            vehicle_id=t.vehicle_id,
+            seen_ns=t.seen_ns,
+            reached_ns=t.reached_ns,
+        )
+        for t in sorted(targets.values(), key=lambda t: (t.seen_ns, t.target_id))
+    )
+    return CentralStatus(
+        header=header,
+        vehicles=tuple(rows),
+        targets=entries,
+        mode=mode,
+        objective=objective,
+        warnings=tuple(warnings),
+    )
