@@ -42,6 +42,7 @@ FREE_MODES = (Mode.IDLE, Mode.ARRIVED)
 HEALTH_PERIOD_NS = NS  # Health at 1 Hz, and at once on every change
 RELOCALISE_NIS = 400.0  # a camera fix this inconsistent restarts the filter at the fix
 RADIUS_CONFIDENT = 0.02  # a learned radius is judged once its std is below 2 % of nominal
+CAUTIOUS_SPEED = 0.25  # speed factor until then: less distance driven on a wrong radius
 BIDDING_MODES = (Mode.IDLE, Mode.ARRIVED, Mode.GOING, Mode.BLOCKED)
 REUSE_BID_PATH_M = 0.05  # a bid's path is reused by the GoTo if the vehicle moved less than this
 
@@ -402,6 +403,8 @@ class AgentNode:
             x, y, yaw = self.estimator.pose
             self.guidance = self.tracker.update(x, y, yaw, reading.header.stamp_ns / NS)
             speed, turn = self.guidance.speed_mps, self.guidance.turn_rate_radps
+            if None in self._radius_ratios():  # wheel radii not learned yet: go gently
+                speed, turn = CAUTIOUS_SPEED * speed, CAUTIOUS_SPEED * turn
             if self.guidance.arrived:
                 self._arrived()
                 speed, turn = 0.0, 0.0

@@ -16,7 +16,8 @@ class CentralConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fi
     """bid_deadline_s: wall time a bidding round waits for the free units' bids.
     command_retry_s: wall time after which an unacknowledged command is sent again.
     rendezvous_margin_s: added to a rendezvous time for the commands to reach the units.
-    state_timeout_s: a vehicle silent that long (no VehicleState) loses its tasks.
+    state_timeout_s: a vehicle silent that long in sim time (no VehicleState while the
+        others' go on) loses its tasks.
     mode: the coordination mode at start (see messages.central.CoordinationMode).
     objective: for auction and routes, "minsum" (energy) or "minmax" (time).
     """

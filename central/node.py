@@ -119,7 +119,6 @@ class CentralNode:
                 self._on_camera(message)
             case VehicleState():
                 self.sim_ns = max(self.sim_ns, message.header.stamp_ns)
-                self._vehicle(message.vehicle_id).last_state_s = now_s
                 self._on_state(message)
             case Bid():
                 current = self.round
@@ -171,6 +170,7 @@ class CentralNode:
     def _on_state(self, state: VehicleState) -> None:
         record = self._vehicle(state.vehicle_id)
         record.state = state
+        record.last_state_ns = max(record.last_state_ns, state.header.stamp_ns)
         command_id = getattr(record.command, "command_id", -1)
         if state.last_command_id >= command_id:
             record.acknowledged = True
@@ -241,7 +241,7 @@ class CentralNode:
         """Close a bidding round that is complete or late, open the next, resend commands."""
         out: list[tuple[str, Any]] = []
         for record in self.vehicles.values():
-            quiet = now_s - record.last_state_s > self.config.state_timeout_s
+            quiet = (self.sim_ns - record.last_state_ns) / 1e9 > self.config.state_timeout_s
             if record.alive and record.state is not None and quiet and not record.silent:
                 record.silent = True
                 self._lose(record, f"no state for {self.config.state_timeout_s:.0f} s")

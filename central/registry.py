@@ -21,7 +21,7 @@ class VehicleRecord:
     state: VehicleState | None = None
     health: HealthLevel = HealthLevel.OK
     fault_codes: tuple[str, ...] = ()
-    last_state_s: float = -math.inf  # host clock of the newest state
+    last_state_ns: int = 0  # stamp (sim or vehicle time) of the newest state
     silent: bool = False  # no state for state_timeout_s: treated as lost
     plan: list[str] = field(default_factory=list)  # targets given and not reached, in order
     command: Any = None  # the last command sent, resent until acknowledged

@@ -30,7 +30,7 @@ from agent.config import agent_config
 from central.config import central_config
 from messages.central import Assignment
 from messages.keys import Keys
-from messages.scenario import Scenario, ScenarioError, load_scenario
+from messages.scenario import FaultSpec, Scenario, ScenarioError, load_scenario
 from messages.sim import InjectFault, Truth
 from messages.transport import Shell, client_config
 from messages.vehicle import Health, PathPlan, VehicleState
@@ -280,10 +280,20 @@ def _watch(
     wall_limit_s: float,
 ) -> str:
     started = time.monotonic()
+    kills = [f for f in monitor.scenario.faults if f.kind == "agent_killed"]
     with reporter.live() as live:
         while True:
             for item in shell.drain(first_timeout_s=0.1):
+                if isinstance(item.message, InjectFault):
+                    kills += _kill_fault(item.message, monitor.sim_time_s)
+                    continue
                 monitor.feed(item.message)
+            for fault in [f for f in kills if monitor.sim_time_s >= f.at_s]:
+                kills.remove(fault)
+                if fleet.kill(f"agent{fault.vehicle}"):
+                    monitor.events.append(
+                        f"{monitor.sim_time_s:6.2f} s  agent {fault.vehicle} killed (fault)"
+                    )
             live.update(monitor)
             if monitor.success:
                 return "success"
@@ -298,6 +308,15 @@ def _watch(
                 names = ", ".join(c.name for c in dead)
                 reporter.fail(f"process(es) {names} exited; see their logs")
                 return "process exited"
+
+
+def _kill_fault(message: InjectFault, now_s: float) -> list[FaultSpec]:
+    """An injected agent_killed fault, with its time made absolute (sim s); others: none."""
+    fault = message.fault
+    if fault.kind != "agent_killed":
+        return []
+    offset = now_s if message.relative else 0.0
+    return [msgspec.structs.replace(fault, at_s=fault.at_s + offset)]
 
 
 def _point_latest(runs_dir: Path, run_dir: Path) -> None:

@@ -47,6 +47,8 @@ class PursuitParams:
     slow_radius_m: inside this distance to the goal the speed falls linearly (to a floor of
     10 % of max speed), metres.
     turn_in_place_rad: above this |heading error| to the carrot, stop and turn in place, rad.
+    aligned_rad: a turn in place goes on until |heading error| is below this, rad (hysteresis:
+    driving off at the entry threshold would bulge out by a large arc).
     heading_gain: turn rate per radian of heading error when turning in place, 1/s.
     schedule_gain: timed carrot only: extra speed per metre behind the timetable, 1/s.
     """
@@ -57,6 +59,7 @@ class PursuitParams:
     arrive_tolerance_m: float = 0.03
     slow_radius_m: float = 0.4
     turn_in_place_rad: float = 1.0
+    aligned_rad: float = 0.15
     heading_gain: float = 3.0
     schedule_gain: float = 1.5
 
@@ -118,6 +121,7 @@ class PathTracker:
         self._progress_m = 0.0
         self._arrived = False
         self._schedule: tuple[float, float] | None = None
+        self._turning = False
 
     def schedule(self, start_s: float, arrive_s: float) -> None:
         """Timed carrot: cover the path from start_s to arrive_s (seconds, the caller's clock).
@@ -161,6 +165,13 @@ class PathTracker:
         fraction = (s_m - self._vertex_s[index]) / self._segment_m[index]
         point = self._points[index] + fraction * (self._points[index + 1] - self._points[index])
         return float(point[0]), float(point[1])
+
+    def _turn_in_place(self, alpha: float) -> bool:
+        """Whether to stop and turn: entered above turn_in_place_rad, left below aligned_rad."""
+        p = self._params
+        limit = p.aligned_rad if self._turning else p.turn_in_place_rad
+        self._turning = abs(alpha) > limit
+        return self._turning
 
     def _carrot(
         self, x_m: float, y_m: float, yaw_rad: float, s_proj: float, s_carrot: float
@@ -220,7 +231,7 @@ class PathTracker:
         dx_m, dy_m = carrot[0] - x_m, carrot[1] - y_m
         carrot_distance_m = math.hypot(dx_m, dy_m)
         alpha = _wrap_angle(math.atan2(dy_m, dx_m) - yaw_rad) if carrot_distance_m > 0 else 0.0
-        if abs(alpha) > p.turn_in_place_rad:
+        if self._turn_in_place(alpha):
             turn = min(max(p.heading_gain * alpha, -p.max_turn_rate_radps), p.max_turn_rate_radps)
             return 0.0, turn
         slow_fraction = goal_distance_m / p.slow_radius_m if p.slow_radius_m > 0 else 1.0
@@ -271,7 +282,7 @@ class PathTracker:
         dx_m, dy_m = carrot[0] - x_m, carrot[1] - y_m
         distance_m = math.hypot(dx_m, dy_m)
         alpha = _wrap_angle(math.atan2(dy_m, dx_m) - yaw_rad) if distance_m > 0 else 0.0
-        if abs(alpha) > p.turn_in_place_rad:
+        if self._turn_in_place(alpha):
             turn = min(max(p.heading_gain * alpha, -p.max_turn_rate_radps), p.max_turn_rate_radps)
             return GuidanceOutput(0.0, turn, carrot, cross_track_m, remaining_m, False)
         speed = min(max(speed_ref + p.schedule_gain * (s_ref - s_proj), 0.0), p.max_speed_mps)

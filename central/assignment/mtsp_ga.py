@@ -53,13 +53,27 @@ def chromosome_cost(S, C, R, perm, breaks, minmax):
 def _mutate(child, op, low, high):
     """Apply mutant op (1 flip, 2 swap, 3 slide; 0 none) to child between low and high."""
     if op == 1:
-        child[low : high + 1] = child[low : high + 1][::-1].copy()
+        for k in range((high - low + 1) // 2):
+            child[low + k], child[high - k] = child[high - k], child[low + k]
     elif op == 2:
         child[low], child[high] = child[high], child[low]
     elif op == 3:
         first = child[low]
-        child[low:high] = child[low + 1 : high + 1].copy()
+        for i in range(low, high):
+            child[i] = child[i + 1]
         child[high] = first
+
+
+@njit(cache=True)
+def _move_break(breaks, which, where):
+    """Move break point `which` to `where`, keeping the break points sorted."""
+    breaks[which] = where
+    while which > 0 and breaks[which - 1] > breaks[which]:
+        breaks[which - 1], breaks[which] = breaks[which], breaks[which - 1]
+        which -= 1
+    while which < breaks.size - 1 and breaks[which + 1] < breaks[which]:
+        breaks[which + 1], breaks[which] = breaks[which], breaks[which + 1]
+        which += 1
 
 
 @njit(cache=True)
@@ -83,8 +97,7 @@ def _generations(S, C, R, perms, breaks, fitness, best, draws, minmax):
                 if o == 4:
                     breaks[row] = fresh[g, group]
                 elif o > 4 and breaks.shape[1]:
-                    breaks[row, which[g, group, o - 5]] = where[g, group, o - 5]
-                    breaks[row] = np.sort(breaks[row])
+                    _move_break(breaks[row], which[g, group, o - 5], where[g, group, o - 5])
         for row in range(size):
             fitness[row] = chromosome_cost(S, C, R, perms[row], breaks[row], minmax)
             if fitness[row] < best_value[0]:

@@ -19,10 +19,11 @@ are taken. Route pairs are tried only when near each other (a target's nearest t
 across), and after a change only pairs with a changed route.
 
 Local optima are escaped by ruin-and-recreate (after SISR, Christiaens and Vanden Berghe 2020):
-strings of targets near a seed target are removed from several routes, or a whole route is
-emptied, then re-auctioned with bids scaled by a random factor, locally improved, and kept
-under threshold acceptance; the best solution is returned. The pseudo-random numbers come from
-a generator created inside with a fixed seed, so the result depends only on the input.
+strings of targets near a seed target (for min-max, half the time one of the longest route)
+are removed from several routes, or a whole route is emptied, then re-auctioned with bids
+scaled by a random factor, locally improved, and kept under threshold acceptance; the best
+solution is returned. The pseudo-random numbers come from a generator created inside with a
+fixed seed, so the result depends only on the input.
 
 Compiled by numba, cached on disk after the first call. Costs are any non-negative matrices
 (asymmetric allowed); +inf (unreachable) is replaced by a penalty larger than any finite
@@ -115,6 +116,24 @@ def _insert(routes, sizes, u, p, t):
 
 
 @njit(cache=True)
+def _segment(routes, u, first, count, reverse):
+    """A copy of positions first..first+count-1 of route u, reversed if asked. (Loops here and
+    below instead of slicing and concatenating: numba compiles them much faster.)"""
+    segment = np.empty(count, np.int64)
+    for s in range(count):
+        segment[s] = routes[u, first + count - 1 - s] if reverse else routes[u, first + s]
+    return segment
+
+
+@njit(cache=True)
+def _cut(routes, sizes, u, first, count):
+    """Remove positions first..first+count-1 of route u."""
+    for i in range(first, sizes[u] + 2 - count):
+        routes[u, i] = routes[u, i + count]
+    sizes[u] -= count
+
+
+@njit(cache=True)
 def _random(state):
     """Next number in [0, 1) of a xorshift64* sequence held in state (uint64[1])."""
     x = state[0]
@@ -188,7 +207,8 @@ def _two_opt(M, routes, sizes, u, eps):
             change = M[a, y] + M[x, b] - M[a, x] - M[y, b]
             change += backward[j] - backward[i] - forward[j] + forward[i]
             if change < -eps:
-                routes[u, i : j + 1] = routes[u, i : j + 1][::-1].copy()
+                for k in range((j - i + 1) // 2):
+                    routes[u, i + k], routes[u, j - k] = routes[u, j - k], routes[u, i + k]
                 return True
     return False
 
@@ -210,12 +230,11 @@ def _or_opt(M, routes, sizes, u, eps):
                 keep = M[x, f] + M[last, y]
                 flip = M[x, last] + M[f, y] + backward - forward
                 if removed - M[x, y] + min(keep, flip) < -eps:
-                    segment = routes[u, i : i + k].copy()
-                    if flip < keep:
-                        segment = segment[::-1].copy()
-                    rest = np.concatenate((routes[u, :i], routes[u, i + k : n + 2]))
-                    cut = g + 1 if g < i else g + 1 - k
-                    routes[u, : n + 2] = np.concatenate((rest[:cut], segment, rest[cut:]))
+                    segment = _segment(routes, u, i, k, flip < keep)
+                    _cut(routes, sizes, u, i, k)
+                    at = g + 1 if g < i else g + 1 - k
+                    for s in range(k):
+                        _insert(routes, sizes, u, at + s, segment[s])
                     return True
     return False
 
@@ -256,11 +275,8 @@ def _relocate(M, routes, sizes, lengths, u, v, minmax, eps):
                 flip = M[x, last] + backward + M[f, y]
                 new_v = lengths[v] - M[x, y] + min(keep, flip)
                 if _change(lengths, u, v, new_u, new_v, others, minmax) < -eps:
-                    segment = routes[u, i : i + k].copy()
-                    if flip < keep:
-                        segment = segment[::-1].copy()
-                    routes[u, i : n + 2 - k] = routes[u, i + k : n + 2].copy()
-                    sizes[u] -= k
+                    segment = _segment(routes, u, i, k, flip < keep)
+                    _cut(routes, sizes, u, i, k)
                     for s in range(k):
                         _insert(routes, sizes, v, g + 1 + s, segment[s])
                     lengths[u] = _length(M, routes, sizes, u)
@@ -313,12 +329,16 @@ def _joined(M, routes, sizes, u, head, i, v, tail, j):
 
 @njit(cache=True)
 def _swap_tails(routes, sizes, u, i, v, j):
+    """Route u keeps positions 0..i-1 and takes v's targets from position j; v likewise."""
+    tail_u = _segment(routes, u, i, sizes[u] + 1 - i, False)
+    tail_v = _segment(routes, v, j, sizes[v] + 1 - j, False)
     end_u, end_v = routes[u, sizes[u] + 1], routes[v, sizes[v] + 1]
-    route_u = np.concatenate((routes[u, :i], routes[v, j : sizes[v] + 1]))
-    route_v = np.concatenate((routes[v, :j], routes[u, i : sizes[u] + 1]))
-    routes[u, : route_u.size], routes[u, route_u.size] = route_u, end_u
-    routes[v, : route_v.size], routes[v, route_v.size] = route_v, end_v
-    sizes[u], sizes[v] = route_u.size - 1, route_v.size - 1
+    for s in range(tail_v.size):
+        routes[u, i + s] = tail_v[s]
+    for s in range(tail_u.size):
+        routes[v, j + s] = tail_u[s]
+    routes[u, i + tail_v.size], routes[v, j + tail_u.size] = end_u, end_v
+    sizes[u], sizes[v] = i - 1 + tail_v.size, j - 1 + tail_u.size
 
 
 @njit(cache=True)
@@ -395,23 +415,43 @@ def _hungarian(cost):
 
 
 @njit(cache=True)
+def _capped(cost, cap, big):
+    """cost with every entry above cap raised to big."""
+    capped = cost.copy()
+    for u in range(cost.shape[0]):
+        for k in range(cost.shape[1]):
+            if cost[u, k] > cap:
+                capped[u, k] = big
+    return capped
+
+
+@njit(cache=True)
 def _best_owners(cost, minmax):
     """Route of each unit: least total for min-sum; for min-max the least bottleneck (found
     by bisection over the cost values), then the least total under it."""
     if not minmax:
         return _hungarian(cost)
     big = 1.0 + cost.size * cost.max()
-    values = np.unique(cost)
+    values = cost.ravel().copy()
+    for i in range(1, values.size):  # insertion sort: only units^2 values, rarely called
+        value, j = values[i], i
+        while j > 0 and values[j - 1] > value:
+            values[j] = values[j - 1]
+            j -= 1
+        values[j] = value
     low, high = 0, values.size - 1
     while low < high:
         middle = (low + high) // 2
-        masked = np.where(cost <= values[middle], cost, big)
-        column = _hungarian(masked)
-        if max([masked[u, column[u]] for u in range(cost.shape[0])]) < big:
+        capped = _capped(cost, values[middle], big)
+        column = _hungarian(capped)
+        worst = 0.0
+        for u in range(cost.shape[0]):
+            worst = max(worst, capped[u, column[u]])
+        if worst < big:
             high = middle
         else:
             low = middle + 1
-    return _hungarian(np.where(cost <= values[low], cost, big))
+    return _hungarian(_capped(cost, values[low], big))
 
 
 @njit(cache=True)
@@ -440,31 +480,36 @@ def _reassign(M, routes, sizes, lengths, dirty, minmax, eps):
     for k in range(units):
         if sizes[k] == 0:
             continue
-        body = routes[k, 1 : sizes[k] + 1].copy()
+        body = _segment(routes, k, 1, sizes[k], False)
+        backward = _segment(routes, k, 1, sizes[k], True)
         for u in range(units):
             start, end = routes[u, 0], routes[u, sizes[u] + 1]
             keep, keep_cut = _driven(M, body, start, end)
-            flip, flip_cut = _driven(M, body[::-1].copy(), start, end)
+            flip, flip_cut = _driven(M, backward, start, end)
             # a cut of -1 - c marks the reversed route cut at c
             cost[u, k], cuts[u, k] = (keep, keep_cut) if keep <= flip else (flip, -1 - flip_cut)
     # each route's cheapest unit bounds any hand-over: skip the assignment if none can gain
-    cheapest = np.array([cost[:, k].min() for k in range(units)])
+    cheapest = np.empty(units)
+    for k in range(units):
+        cheapest[k] = cost[:, k].min()
     if minmax and cheapest.max() >= lengths.max() - eps:
         return False
     if not minmax and cheapest.sum() >= lengths.sum() - eps:
         return False
     owner = _best_owners(cost, minmax)
-    new_lengths = np.array([cost[u, owner[u]] for u in range(units)])
+    new_lengths = np.empty(units)
+    for u in range(units):
+        new_lengths[u] = cost[u, owner[u]]
     if _objective(new_lengths, minmax) >= _objective(lengths, minmax) - eps:
         return False
     old_routes, old_sizes = routes.copy(), sizes.copy()
     for u in range(units):
         k, cut = owner[u], cuts[u, owner[u]]
         n = old_sizes[k]
-        body = old_routes[k, 1 : n + 1].copy()
-        if cut < 0:
-            body, cut = body[::-1].copy(), -1 - cut
-        routes[u, 1 : n + 1] = np.concatenate((body[cut:], body[:cut]))
+        body = _segment(old_routes, k, 1, n, cut < 0)
+        cut = -1 - cut if cut < 0 else cut
+        for s in range(n):
+            routes[u, 1 + s] = body[(cut + s) % n]
         routes[u, n + 1] = old_routes[u, old_sizes[u] + 1]
         sizes[u] = n
         lengths[u] = _length(M, routes, sizes, u)
@@ -493,11 +538,11 @@ def _open_route(M, routes, sizes, lengths, u, v, minmax, eps):
             keep = M[start, f] + forward + M[last, end]
             flip = M[start, last] + backward + M[f, end]
             if _change(lengths, u, v, new_u, min(keep, flip), others, minmax) < -eps:
-                run = routes[u, i : j + 1].copy()
-                routes[v, 1 : run.size + 1] = run[::-1] if flip < keep else run
+                run = _segment(routes, u, i, j + 1 - i, flip < keep)
+                _cut(routes, sizes, u, i, run.size)
+                for s in range(run.size):
+                    routes[v, 1 + s] = run[s]
                 routes[v, run.size + 1], sizes[v] = end, run.size
-                routes[u, i : n + 2 - run.size] = routes[u, j + 1 : n + 2].copy()
-                sizes[u] = n - run.size
                 lengths[u] = _length(M, routes, sizes, u)
                 lengths[v] = _length(M, routes, sizes, v)
                 return True
@@ -556,7 +601,8 @@ def _local_search(M, routes, sizes, lengths, dirty, close, minmax, max_passes, e
 def _ruin(M, routes, sizes, lengths, neighbours, count, state, minmax):
     """Remove about count targets as strings (runs of consecutive targets) from the routes
     nearest a random seed target, at most one string per route (the string removals of
-    Christiaens and Vanden Berghe's SISR). Returns the removed mask; lengths are updated."""
+    Christiaens and Vanden Berghe's SISR). For min-max half the seeds are on the longest
+    route, the one that sets the objective. Returns the removed mask; lengths are updated."""
     units, targets = sizes.size, neighbours.shape[0]
     route_of, position = np.zeros(targets, np.int64), np.zeros(targets, np.int64)
     for u in range(units):
@@ -606,6 +652,15 @@ def _empty_route(M, routes, sizes, lengths, state):
 
 
 @njit(cache=True)
+def _copy(routes, sizes, lengths, to_routes, to_sizes, to_lengths):
+    """Copy a solution (only the used part of each route)."""
+    for u in range(sizes.size):
+        for i in range(sizes[u] + 2):
+            to_routes[u, i] = routes[u, i]
+        to_sizes[u], to_lengths[u] = sizes[u], lengths[u]
+
+
+@njit(cache=True)
 def _improve(M, routes, sizes, lengths, minmax, max_passes, rounds, neighbours, close):
     """Local search, then `rounds` of ruin-and-recreate with threshold acceptance (a worse
     solution is kept while within a threshold of the best, shrinking linearly to 0), keeping
@@ -633,13 +688,13 @@ def _improve(M, routes, sizes, lengths, minmax, max_passes, rounds, neighbours, 
         value = _objective(lengths, minmax)
         if value < best - eps:
             best = value
-            best_routes[:], best_sizes[:], best_lengths[:] = routes, sizes, lengths
+            _copy(routes, sizes, lengths, best_routes, best_sizes, best_lengths)
         if value < now + ACCEPT_THRESHOLD * best * (1.0 - r / rounds):
             now = value
-            now_routes[:], now_sizes[:], now_lengths[:] = routes, sizes, lengths
+            _copy(routes, sizes, lengths, now_routes, now_sizes, now_lengths)
         else:
-            routes[:], sizes[:], lengths[:] = now_routes, now_sizes, now_lengths
-    routes[:], sizes[:], lengths[:] = best_routes, best_sizes, best_lengths
+            _copy(now_routes, now_sizes, now_lengths, routes, sizes, lengths)
+    _copy(best_routes, best_sizes, best_lengths, routes, sizes, lengths)
 
 
 def solve_multi_auction(

@@ -1,6 +1,7 @@
 """Benchmark: the many-targets-per-unit allocators (GA, improved auction) vs OR-Tools routing.
 
-Run: `python tests/bench/bench_routing.py [--seeds 0 1 2] [--ga-generations N] [--no-mtsplib]`.
+Run: `python tests/bench/bench_routing.py [--seeds 0 1 2] [--ga-generations N] [--no-mtsplib]
+[--no-random]`.
 Needs OR-Tools in the venv (`pip install ortools`; a benchmark peer, not a dependency).
 
 1. Seeded random instances in a 100 x 100 square (5 units x 50 targets, 10 x 100), each unit
@@ -8,8 +9,11 @@ Needs OR-Tools in the venv (`pip install ortools`; a benchmark peer, not a depen
    own node and ends at a dummy node reached at zero cost (open paths); min-sum as arc costs,
    min-max as a distance dimension with a global span cost (coefficient 100, plus the arc
    costs as tie-break); costs x1000 rounded to integers; GUIDED_LOCAL_SEARCH with 1 s and 10 s
-   limits. All lengths are recomputed in float from the routes. Printed for each instance and
-   objective: makespan (longest route), total and solve time of each solver.
+   limits. Ours: the auction without and with improvement (default 400 rounds) and the GA
+   (default 100,000 generations of 80, a few seconds). All lengths are recomputed in float
+   from the routes. Printed for each instance and objective: makespan (longest route), total
+   and solve time of each solver, then whether the goal (improved auction within 5 % of
+   OR-Tools 10 s on the makespan, in under 0.5 s) is met.
 2. mTSPLib (eil51, berlin52, eil76, rat99 with m = 2, 3, 5, 7): single depot (city 1), closed
    tours, real-valued Euclidean lengths, compared with mtsplib_reference_values.csv (min-max
    lower bound 2 x farthest city, OR-Tools 5 s upper bounds). mTSPLib's MinSum requires every
@@ -25,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import os
 import sys
 import time
 from collections.abc import Callable
@@ -254,6 +259,7 @@ def main() -> None:
     parser.add_argument("--no-random", action="store_true")
     args = parser.parse_args()
     print(f"numba kernels compiled or loaded from cache in {warm_up():.2f} s (not counted below)")
+    print("load average (1, 5, 15 min) at start: " + ", ".join(f"{x:.2f}" for x in os.getloadavg()))
     if not args.no_random:
         summary = random_table(args.seeds, args.ga_generations)
         gaps, seconds = summary["minmax"], summary["seconds"]

@@ -167,7 +167,9 @@ def test_a_rendezvous_sends_k_units_with_one_arrival_time() -> None:
     from messages.scenario import TargetSpec
 
     spec = TargetSpec(id="R", x_m=1.0, y_m=2.0, units=2)
-    central = CentralNode(CentralConfig(rendezvous_margin_s=1.0), KEYS, (spec,))
+    central = CentralNode(
+        CentralConfig(rendezvous_margin_s=1.0, state_timeout_s=60.0), KEYS, (spec,)
+    )
     for vid in (1, 2, 3):
         central.on_alive(vid, True)
         central.handle(0.0, state(vid))
@@ -294,8 +296,8 @@ def test_a_silent_vehicle_loses_its_target(node: CentralNode) -> None:
     request = open_round(node)
     for vid, length in ((1, 1.0), (2, 2.0), (3, 3.0)):
         node.handle(0.1, bid(vid, request.round_id, "T1", length))
-    for now in (1.0, 3.0, 5.5):  # 2 and 3 keep talking, 1 is silent from 0 s
-        node.handle(now, state(2))
-        node.handle(now, state(3))
+    for now in (1.0, 3.0, 5.5):  # 2 and 3 keep talking, 1 is silent from 0 s (sim time)
+        node.handle(0.2, state(2, stamp_ns=int(now * 1e9)))
+        node.handle(0.2, state(3, stamp_ns=int(now * 1e9)))
     assert node.vehicles[1].silent and node.targets["T1"].status in ("pending", "bidding")
     assert node.round is not None and 1 not in node.round.asked

@@ -91,6 +91,32 @@ def test_every_process_survives_bad_input(processes: Processes, tmp_path: Path) 
     for process in [sim, central, *agents]:
         assert process.poll() is None, "a process died of bad input"
     _check_status_cli(endpoint, fleet)
+    _check_operator_commands(endpoint, fleet)
+
+
+def _check_operator_commands(endpoint: str, fleet: str) -> None:
+    """`swarm fault inject/list` and `swarm mode` against the running swarm."""
+    connection = ["--connect", endpoint, "--fleet", fleet]
+
+    def swarm(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(
+            [sys.executable, "-m", "central.cli", *args, *connection],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+
+    injected = swarm(
+        "fault", "inject", "camera_bias", "--vehicle", "2", "--dx", "0.05", "--duration", "1"
+    )
+    assert injected.returncode == 0 and "injected camera_bias into vehicle 2" in injected.stdout
+    listing = swarm("fault", "list")
+    assert listing.returncode == 0 and "camera_bias" in listing.stdout
+    switched = swarm("mode", "auction", "--objective", "minmax")
+    assert switched.returncode == 0, switched.stderr
+    status = json.loads(swarm("status", "--json").stdout)
+    assert (status["mode"], status["objective"]) == ("auction", "minmax")
 
 
 def _check_status_cli(endpoint: str, fleet: str) -> None:

@@ -1,0 +1,96 @@
+"""One real multi-process run (lockstep) per fault kind, injected into vehicle 1 while it
+drives to its target: the fault is detected (which one, within what sim time), the health
+level is the right one, the target is reassigned when the vehicle cannot go on, and every
+target is still reached exactly once. Healthy vehicles raise nothing."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.integration.conftest import DEFAULT_SCENARIO, ROOT, read_summary
+
+pytestmark = pytest.mark.integration
+AT_S = 6.0  # vehicle 1 is on its way to T1 (assigned at 2 s, reached at ~15 s when healthy)
+
+# kind -> (extra fields, expected level, codes of which one must show, latency bound s,
+#          whether T1 must go to another unit)
+CASES: dict[str, tuple[str, str, tuple[str, ...], float, bool]] = {
+    "wheel_blocked": ('wheel = "right"', "critical", ("wheel_blocked_right",), 2.0, True),
+    "motor_dead": (
+        'wheel = "left"',
+        "critical",
+        ("wheel_blocked_left", "motor_dead_left"),
+        3.0,
+        True,
+    ),
+    "kidnap": ("dy_m = 0.5", "degraded", ("position_jump",), 1.0, False),
+    "camera_dropout": ("duration_s = 3.0", "degraded", ("camera_stale",), 2.0, False),
+    "camera_bias": ("dx_m = 0.1", "degraded", ("estimator_inconsistent",), 2.0, False),
+    "encoder_noise": ("std_radps = 1.0", "degraded", ("estimator_inconsistent",), 10.0, False),
+    "encoder_loss": ("", "critical", ("encoder_stale",), 1.0, True),
+    "battery_drain": ("rate_per_s = 0.2", "critical", ("battery_critical",), 6.0, True),
+    "wheel_radius": (
+        'wheel = "left"\nscale = 1.5',
+        "degraded",
+        ("estimator_inconsistent", "wheel_slip_or_radius_left"),
+        3.0,
+        False,
+    ),
+    "link_drop": ("", "", (), 0.0, True),  # detected by central: no state for state_timeout_s
+    "agent_killed": ("", "", (), 0.0, True),  # kill -9: detected by central: token gone
+}
+
+
+def _run(tmp_path: Path, kind: str, extra: str) -> tuple[int, str, dict]:
+    scenario = tmp_path / f"{kind}.toml"
+    scenario.write_text(
+        DEFAULT_SCENARIO.read_text()
+        + f'\n[[faults]]\nkind = "{kind}"\nvehicle = 1\nat_s = {AT_S}\n{extra}\n'
+    )
+    runs = tmp_path / "runs"
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "central.cli",
+            "up",
+            str(scenario),
+            "--quiet",
+            "--runs-dir",
+            str(runs),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=240,
+        start_new_session=True,
+    )
+    (run_dir,) = [p for p in runs.iterdir() if p.is_dir() and not p.is_symlink()]
+    return result.returncode, result.stdout, read_summary(run_dir)
+
+
+@pytest.mark.parametrize("kind", CASES)
+def test_fault_is_detected_and_every_target_still_reached_once(kind: str, tmp_path: Path) -> None:
+    extra, level, codes, latency_s, reassigned = CASES[kind]
+    code, stdout, summary = _run(tmp_path, kind, extra)
+    assert code == 0 and summary["success"], stdout[-2000:]
+    for target in summary["targets"]:
+        assert len(target["arrivals_s"]) == 1, target  # reached once, by one unit
+        assert target["reach_error_m"] <= 0.2
+    t1 = next(t for t in summary["targets"] if t["target_id"] == "T1")
+    assert (t1["vehicle_ids"] != [1]) == reassigned, t1["vehicle_ids"]
+    events = summary["health_events"]
+    others = [e for e in events if e["vehicle_id"] != 1 and e["level"] != "ok"]
+    assert others == [], "a healthy vehicle raised a fault"
+    mine = [e for e in events if e["vehicle_id"] == 1 and e["level"] != "ok"]
+    before = [e for e in mine if e["t_s"] < AT_S]
+    assert before == [], "vehicle 1 raised a fault before it had one"
+    if not level:
+        return
+    detected = [e for e in mine if e["level"] == level and set(codes) & set(e["fault_codes"])]
+    assert detected, mine
+    assert detected[0]["t_s"] - AT_S <= latency_s, detected[0]
