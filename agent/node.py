@@ -439,16 +439,9 @@ class AgentNode:
         return float(innovation @ np.linalg.solve(s, innovation))
 
     def _relocalise(self, x_m: float, y_m: float, capture_ns: int) -> None:
-        """A fresh filter at the camera's fix, keeping the heading; radii are learned again."""
-        _, _, yaw = self.estimator.pose
+        """Restart the position at the camera's fix, keeping heading and learned radii."""
         self.relocalisations += 1
-        self.estimator = WheelEKF(
-            x_m,
-            y_m,
-            yaw,
-            self._estimator_params,
-            start_s=max(capture_ns, self.last_stamp_ns or 0) / NS,
-        )
+        self.estimator.relocalise(x_m, y_m, 3.0 * self.config.camera_std_m)
 
     def _radius_ratios(self) -> tuple[float | None, float | None]:
         """Learned radius / nominal per wheel, once the estimate is confident enough to judge."""

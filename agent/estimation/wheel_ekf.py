@@ -295,6 +295,17 @@ class WheelEKF:
         """5x5 covariance of [x_m, y_m, yaw_rad, radius_left_m, radius_right_m] (a copy)."""
         return np.array(self._ekf.P, dtype=float, copy=True)
 
+    def relocalise(self, x_m: float, y_m: float, position_std_m: float) -> None:
+        """Put the position at (x_m, y_m) with a fresh position uncertainty, keeping the
+        heading and the learned radii (a kidnap moves the vehicle, not its wheels); the
+        history is dropped, as no earlier fix is consistent with the new position."""
+        ekf = self._ekf
+        ekf.x[0, 0], ekf.x[1, 0] = x_m, y_m
+        ekf.P[0:2, :] = 0.0
+        ekf.P[:, 0:2] = 0.0
+        ekf.P[0, 0] = ekf.P[1, 1] = position_std_m**2
+        self._timeline.clear()
+
     # -- filter steps --------------------------------------------------------------------------
     def _apply(self, event: _Odometry | _Fix) -> float:
         """Record the event with the state before it, then run it; NIS for a fix, else NaN."""
