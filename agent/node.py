@@ -109,6 +109,13 @@ class AgentNode:
         self.path_xy: np.ndarray = np.zeros((0, 2))
         self._new_path = False  # publish it with the next outputs
 
+    def warm_up(self) -> None:
+        """Run every compiled planner once (numba compiles on first use, or loads its cache),
+        so that the first bid or replan does not stall a lockstep tick."""
+        x, y = self._position()
+        plan_path(self.grid, (x, y), (x, y))
+        IncrementalPlanner(np.zeros((3, 3), dtype=bool), (2, 2)).plan((0, 0))
+
     # -- the step --------------------------------------------------------------------------
     def step(self, inbox: list[Any]) -> list[tuple[str, Any]]:
         """Handle everything that arrived; on Sensors, estimate, guide and actuate."""

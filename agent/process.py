@@ -60,6 +60,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     shell.subscribe(keys.bid_request, BidRequest)
     central_changes: queue.SimpleQueue[bool] = queue.SimpleQueue()
     shell.watch_alive(keys.alive_all("central"), lambda _key, up: central_changes.put(up))
+    node.warm_up()  # compile or load the planners before the sim counts on this agent
     shell.announce()
     _LOG.info("agent %d up in fleet %s", args.vehicle_id, args.fleet)
     try:

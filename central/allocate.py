@@ -138,3 +138,24 @@ def _lengths(
         routes[rows[unit]] = [index[t] for t in plan]
     lengths = route_lengths(problem, routes)
     return {u: float(lengths[rows[u]]) for u in plans if math.isfinite(lengths[rows[u]])}
+
+
+def warm_up_allocators() -> None:
+    """Run the compiled allocators once on a tiny problem (numba compiles on first use)."""
+    between = euclidean_matrix
+    points = [(0.0, 0.0), (1.0, 0.0), (2.0, 1.0)]
+    for mode in ("auction", "routes"):
+        allocate(
+            mode,
+            "minmax",
+            ["a", "b", "c"],
+            points,
+            {1: [1.0, 2.0, 3.0], 2: [2.0, 1.0, 1.0]},
+            between,
+        )
+
+
+def euclidean_matrix(points: Sequence[Point]) -> np.ndarray:
+    """Straight-line lengths between points (m)."""
+    xy = np.asarray(points, dtype=float).reshape(-1, 2)
+    return np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))

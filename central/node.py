@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from central.allocate import allocate
+from central.allocate import allocate, euclidean_matrix
 from central.assignment.rendezvous import Candidate, plan_rendezvous
 from central.config import CentralConfig
 from central.registry import (
@@ -49,11 +49,6 @@ FREE_MODES = (Mode.IDLE, Mode.ARRIVED)
 ABLE_MODES = (Mode.IDLE, Mode.ARRIVED, Mode.GOING, Mode.BLOCKED)  # can take a new plan
 
 
-def euclidean_between(points: Sequence[Point]) -> np.ndarray:
-    xy = np.asarray(points, dtype=float).reshape(-1, 2)
-    return np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
-
-
 class CentralNode:
     """targets: the scenario's target specs (rendezvous sizes), by id. priorities: vehicle id
     -> priority for staggered arrivals. between: path lengths between points on central's map
@@ -65,7 +60,7 @@ class CentralNode:
         keys: Keys,
         targets: Sequence[TargetSpec] = (),
         priorities: Mapping[int, int] | None = None,
-        between: Callable[[Sequence[Point]], np.ndarray] = euclidean_between,
+        between: Callable[[Sequence[Point]], np.ndarray] = euclidean_matrix,
     ) -> None:
         self.config = config
         self.keys = keys

@@ -13,6 +13,7 @@ import zenoh
 
 from agent.config import agent_config
 from agent.planning.grid import scenario_grid
+from central.allocate import warm_up_allocators
 from central.config import central_config
 from central.costs import PlannerCosts
 from central.node import CentralNode
@@ -80,6 +81,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     shell.subscribe(keys.central_command, SetMode)
     shell.watch_alive(keys.alive_all("agent"), on_alive)
     shell.serve(keys.central_status, status)
+    warm_up_allocators()  # compile or load them before the first round needs them
     shell.announce()
     _LOG.info("central up in fleet %s", args.fleet)
     try:
