@@ -20,6 +20,7 @@ class AgentConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fiel
     inflation_margin_m: clearance added to the body radius when inflating obstacles.
     wheel_speed_std_radps / camera_std_m: the noise the estimator assumes.
     state_rate_hz: how often VehicleState is published (also on every mode change).
+    link_timeout_s: failsafe: no sensor reading for this long (wall time) -> motors off.
     diagnosis: self-diagnosis thresholds and times (agent.health.diagnosis).
     central_timeout_s: failsafe: central gone this long (sim time) -> finish the current
         target, then hold.
@@ -32,6 +33,7 @@ class AgentConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fiel
     camera_std_m: Positive = 0.01
     state_rate_hz: Positive = 10.0
     central_timeout_s: Positive = 5.0
+    link_timeout_s: Positive = 1.0
     diagnosis: DiagnosisParams = DiagnosisParams()
 
 

@@ -109,6 +109,19 @@ class AgentNode:
         self.path_xy: np.ndarray = np.zeros((0, 2))
         self._new_path = False  # publish it with the next outputs
 
+    def stop_actuation(self) -> Actuation:
+        """Motors off, for the failsafe when the vehicle link goes silent (tick -1: no
+        lockstep answer)."""
+        self.wheels.reset()
+        key = self.keys.actuation(self.vehicle_id)
+        return Actuation(
+            header=self.stamper.header(key, self.last_stamp_ns or 0),
+            tick=-1,
+            vehicle_id=self.vehicle_id,
+            duty_left=0.0,
+            duty_right=0.0,
+        )
+
     def warm_up(self) -> None:
         """Run every compiled planner once (numba compiles on first use, or loads its cache),
         so that the first bid or replan does not stall a lockstep tick."""

@@ -6,6 +6,7 @@ import argparse
 import logging
 import queue
 import sys
+import time
 from collections.abc import Sequence
 
 import zenoh
@@ -16,7 +17,7 @@ from agent.node import AgentNode
 from messages.central import BidRequest
 from messages.command import Command
 from messages.keys import Keys
-from messages.sim import Actuation, CameraFrame
+from messages.sim import Actuation, CameraFrame, Sensors
 from messages.transport import (
     Shell,
     add_connection_args,
@@ -63,11 +64,20 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     node.warm_up()  # compile or load the planners before the sim counts on this agent
     shell.announce()
     _LOG.info("agent %d up in fleet %s", args.vehicle_id, args.fleet)
+    last_sensors, link_stopped = time.monotonic(), False
     try:
         while not shell.stop.is_set():
             items = shell.drain(first_timeout_s=0.2)
             while not central_changes.empty():
                 node.set_central_alive(central_changes.get())
+            if any(isinstance(item.message, Sensors) for item in items):
+                last_sensors, link_stopped = time.monotonic(), False
+            elif not link_stopped and time.monotonic() - last_sensors > node.config.link_timeout_s:
+                _LOG.warning(
+                    "no sensors for %.1f s: stopping the motors", node.config.link_timeout_s
+                )
+                link.write(node.stop_actuation())  # failsafe: vehicle link silent
+                link_stopped = True
             if not items:
                 continue
             for key, message in node.step([item.message for item in items]):

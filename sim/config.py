@@ -14,7 +14,8 @@ Probability = Annotated[float, msgspec.Meta(ge=0, le=1)]
 
 class SimConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
     """dt_s: one tick of sim time; physics_substeps: integration steps per tick.
-    camera_*: the overhead camera (rate, noise per axis, chance that an object is missed).
+    camera_*: the overhead camera (rate, noise per axis, chance that an object is missed, and
+    latency: a frame is delivered that long after it is taken, stamped with its capture time).
     encoder_std_radps: wheel encoder noise. range_radius_m: the vehicles' range sensor (0: none).
     lockstep_timeout_s: wall time a lockstep tick waits for late agents before going on.
     startup_timeout_s: wall time to wait for every agent and central before the first tick.
@@ -27,6 +28,7 @@ class SimConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields
     camera_rate_hz: Positive = 10.0
     camera_std_m: Annotated[float, msgspec.Meta(ge=0)] = 0.01
     camera_dropout: Probability = 0.02
+    camera_latency_s: Annotated[float, msgspec.Meta(ge=0, le=5)] = 0.0
     encoder_std_radps: Annotated[float, msgspec.Meta(ge=0)] = 0.05
     range_radius_m: Annotated[float, msgspec.Meta(ge=0)] = 1.0
     lockstep_timeout_s: Positive = 2.0

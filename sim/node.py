@@ -66,6 +66,7 @@ class SimNode:
     late_ticks: int = 0
     vehicles: dict[int, SimVehicle] = field(default_factory=dict)
     faults: FaultSchedule = field(default_factory=FaultSchedule)
+    _frames: list[CameraFrame] = field(default_factory=list)  # taken, not yet delivered
 
     def __post_init__(self) -> None:
         vp = self.scenario.vehicle
@@ -116,7 +117,10 @@ class SimNode:
             )
         )
         if self.tick % self.camera_every == 0:
-            out.append((self.keys.camera, self._camera_frame(now)))
+            self._frames.append(self._camera_frame(now))
+        latency_ns = int(self.config.camera_latency_s * NS)
+        while self._frames and self._frames[0].capture_ns + latency_ns <= now:
+            out.append((self.keys.camera, self._frames.pop(0)))  # late, stamped when taken
         for vehicle in self.vehicles.values():
             if self.link_dropped(vehicle.vehicle_id):
                 continue

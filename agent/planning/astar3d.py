@@ -25,6 +25,7 @@ import numpy as np
 from numba import njit
 
 from agent.planning.astar import PlanStatus
+from agent.planning.heap import pop, sift_up
 from agent.planning.voxel import VoxelGrid
 
 SQRT2 = math.sqrt(2.0)
@@ -127,57 +128,6 @@ def _octile(n: int, gz: int, gy: int, gx: int, width: int, plane: int) -> float:
 
 
 @njit(cache=True)
-def _sift_up(
-    keys: np.ndarray,
-    tie: np.ndarray,
-    nodes: np.ndarray,
-    where: np.ndarray,
-    i: int,
-    key: float,
-    g: float,
-    node: int,
-) -> None:
-    """Place node (f = key, g) at heap slot i or above; ordered by f, then larger g first."""
-    while i > 0:
-        up = (i - 1) >> 1
-        if keys[up] < key or (keys[up] == key and tie[up] >= g):
-            break
-        moved = nodes[up]
-        keys[i], tie[i], nodes[i], where[moved] = keys[up], tie[up], moved, i
-        i = up
-    keys[i], tie[i], nodes[i], where[node] = key, g, node, i
-
-
-@njit(cache=True)
-def _pop(
-    keys: np.ndarray, tie: np.ndarray, nodes: np.ndarray, where: np.ndarray, size: int
-) -> tuple:
-    """Remove the first node of the heap; returns (node, new size)."""
-    top = nodes[0]
-    size -= 1
-    if size == 0:
-        return top, size
-    key, g, node = keys[size], tie[size], nodes[size]
-    i = 0
-    while True:
-        child = 2 * i + 1
-        if child >= size:
-            break
-        right = child + 1
-        if right < size and (
-            keys[right] < keys[child] or (keys[right] == keys[child] and tie[right] > tie[child])
-        ):
-            child = right
-        if key < keys[child] or (key == keys[child] and g >= tie[child]):
-            break
-        moved = nodes[child]
-        keys[i], tie[i], nodes[i], where[moved] = keys[child], tie[child], moved, i
-        i = child
-    keys[i], tie[i], nodes[i], where[node] = key, g, node, i
-    return top, size
-
-
-@njit(cache=True)
 def _search(
     allowed: np.ndarray,
     steps: np.ndarray,
@@ -202,11 +152,12 @@ def _search(
     gy = (goal - gz * plane) // width
     gx = goal - gz * plane - gy * width
     seen[start], g[start], parent[start] = stamp, 0.0, -1
-    _sift_up(keys, tie, nodes, where, 0, _octile(start, gz, gy, gx, width, plane), 0.0, start)
+    keys[0], tie[0], nodes[0] = _octile(start, gz, gy, gx, width, plane), 0.0, start
+    sift_up(keys, tie, nodes, where, 0)
     size = 1
     expanded = 0
     while size > 0:
-        node, size = _pop(keys, tie, nodes, where, size)
+        node, size = pop(keys, tie, nodes, where, size)
         closed[node] = stamp
         expanded += 1
         if node == goal:
@@ -230,7 +181,8 @@ def _search(
                 size += 1
             g[neighbour], parent[neighbour] = g_new, node
             f_new = g_new + _octile(neighbour, gz, gy, gx, width, plane)
-            _sift_up(keys, tie, nodes, where, slot, f_new, g_new, neighbour)
+            keys[slot], tie[slot], nodes[slot] = f_new, g_new, neighbour
+            sift_up(keys, tie, nodes, where, slot)
     return False, expanded
 
 

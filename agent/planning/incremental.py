@@ -31,6 +31,7 @@ import numpy as np
 from numba import njit
 
 from agent.planning.astar import GridPath, PlanStatus
+from agent.planning.heap import sift_down, sift_up
 
 SQRT2 = math.sqrt(2.0)
 
@@ -63,45 +64,6 @@ def _octile(a: int, b: int, width: int) -> float:
 
 
 @njit(cache=True)
-def _sift_up(keys: np.ndarray, tie: np.ndarray, nodes: np.ndarray, pos: np.ndarray, i: int) -> None:
-    """Move entry i toward the root of the min-heap on (key, -g); pos[node] tracks entries."""
-    key, g, node = keys[i], tie[i], nodes[i]
-    while i > 0:
-        up = (i - 1) >> 1
-        if keys[up] < key or (keys[up] == key and tie[up] >= g):
-            break
-        keys[i], tie[i], nodes[i] = keys[up], tie[up], nodes[up]
-        pos[nodes[i]] = i
-        i = up
-    keys[i], tie[i], nodes[i] = key, g, node
-    pos[node] = i
-
-
-@njit(cache=True)
-def _sift_down(
-    keys: np.ndarray, tie: np.ndarray, nodes: np.ndarray, pos: np.ndarray, size: int, i: int
-) -> None:
-    """Move entry i toward the leaves of the min-heap on (key, -g)."""
-    key, g, node = keys[i], tie[i], nodes[i]
-    while True:
-        child = 2 * i + 1
-        if child >= size:
-            break
-        right = child + 1
-        if right < size and (
-            keys[right] < keys[child] or (keys[right] == keys[child] and tie[right] > tie[child])
-        ):
-            child = right
-        if key < keys[child] or (key == keys[child] and g >= tie[child]):
-            break
-        keys[i], tie[i], nodes[i] = keys[child], tie[child], nodes[child]
-        pos[nodes[i]] = i
-        i = child
-    keys[i], tie[i], nodes[i] = key, g, node
-    pos[node] = i
-
-
-@njit(cache=True)
 def _search(
     free: np.ndarray,
     width: int,
@@ -126,7 +88,7 @@ def _search(
         size -= 1
         if size > 0:
             keys[0], tie[0], nodes[0] = keys[size], tie[size], nodes[size]
-            _sift_down(keys, tie, nodes, pos, size, 0)
+            sift_down(keys, tie, nodes, pos, size, 0)
         state[node] = CLOSED
         expanded += 1
         g_node = g[node]
@@ -148,7 +110,7 @@ def _search(
                     size += 1
                 keys[i] = g_new + _octile(neighbour, start, width)
                 tie[i], nodes[i] = g_new, neighbour
-                _sift_up(keys, tie, nodes, pos, i)
+                sift_up(keys, tie, nodes, pos, i)
     return size, expanded
 
 
@@ -257,7 +219,7 @@ def _rekey(
         else:
             pos[node] = -1
     for i in range((kept >> 1) - 1, -1, -1):
-        _sift_down(keys, tie, nodes, pos, kept, i)
+        sift_down(keys, tie, nodes, pos, kept, i)
     return kept
 
 

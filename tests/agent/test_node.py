@@ -181,3 +181,11 @@ def test_with_central_back_the_route_goes_on() -> None:
     loop.agent.set_central_alive(True)
     loop.run_until(lambda: loop.agent.mode == Mode.ARRIVED, 60.0)
     assert loop.agent.visited == ["A", "B"]
+
+
+def test_the_link_failsafe_switches_the_motors_off() -> None:
+    loop = Loop(corridor(False))
+    loop.extra = [goto(1, 5.0, 1.5)]
+    loop.run_until(lambda: loop.sim.time_s > 2.0, 5.0)
+    stop = loop.agent.stop_actuation()
+    assert (stop.duty_left, stop.duty_right, stop.tick) == (0.0, 0.0, -1)

@@ -5,13 +5,11 @@ target is still reached exactly once. Healthy vehicles raise nothing."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
-from tests.integration.conftest import DEFAULT_SCENARIO, ROOT, read_summary
+from tests.integration.conftest import DEFAULT_SCENARIO, run_up
 
 pytestmark = pytest.mark.integration
 AT_S = 6.0  # vehicle 1 is on its way to T1 (assigned at 2 s, reached at ~15 s when healthy)
@@ -51,26 +49,7 @@ def _run(tmp_path: Path, kind: str, extra: str) -> tuple[int, str, dict]:
         DEFAULT_SCENARIO.read_text()
         + f'\n[[faults]]\nkind = "{kind}"\nvehicle = 1\nat_s = {AT_S}\n{extra}\n'
     )
-    runs = tmp_path / "runs"
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "central.cli",
-            "up",
-            str(scenario),
-            "--quiet",
-            "--runs-dir",
-            str(runs),
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=240,
-        start_new_session=True,
-    )
-    (run_dir,) = [p for p in runs.iterdir() if p.is_dir() and not p.is_symlink()]
-    return result.returncode, result.stdout, read_summary(run_dir)
+    return run_up(scenario, tmp_path / "runs")
 
 
 @pytest.mark.parametrize("kind", CASES)

@@ -14,6 +14,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -82,8 +83,33 @@ def wait_until(condition: Callable[[], object], timeout_s: float, what: str) -> 
     pytest.fail(f"timed out after {timeout_s} s waiting for {what}")
 
 
-def read_summary(run_dir: Path) -> dict[str, object]:
+def read_summary(run_dir: Path) -> dict[str, Any]:
     return json.loads((run_dir / "summary.json").read_text())
+
+
+def run_up(scenario: Path, runs: Path, *extra: str) -> tuple[int, str, dict[str, Any]]:
+    """`swarm up SCENARIO --quiet` to the end: (exit code, stdout, the run's summary)."""
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "central.cli",
+            "up",
+            str(scenario),
+            "--quiet",
+            "--runs-dir",
+            str(runs),
+            *extra,
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        start_new_session=True,
+    )
+    run_dirs = [p for p in runs.iterdir() if p.is_dir() and not p.is_symlink()]
+    assert len(run_dirs) == 1, result.stdout[-3000:] + result.stderr[-3000:]
+    return result.returncode, result.stdout, read_summary(run_dirs[0])
 
 
 def children_of(pid: int) -> list[int]:

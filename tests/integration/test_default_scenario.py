@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from agent.config import agent_config
 from messages.scenario import load_scenario
-from tests.integration.conftest import DEFAULT_SCENARIO, ROOT, read_summary
+from tests.integration.conftest import DEFAULT_SCENARIO, run_up
 from tests.oracles import closest_unit_by_dijkstra
 
 pytestmark = pytest.mark.integration
@@ -18,27 +16,7 @@ pytestmark = pytest.mark.integration
 
 @pytest.fixture(scope="module")
 def default_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, str, dict]:
-    runs = tmp_path_factory.mktemp("runs")
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "central.cli",
-            "up",
-            "--lockstep",
-            "--quiet",
-            "--runs-dir",
-            str(runs),
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=240,
-        start_new_session=True,
-    )
-    run_dirs = [p for p in runs.iterdir() if p.is_dir() and not p.is_symlink()]
-    assert len(run_dirs) == 1, result.stdout + result.stderr
-    return result.returncode, result.stdout, read_summary(run_dirs[0])
+    return run_up(DEFAULT_SCENARIO, tmp_path_factory.mktemp("runs"), "--lockstep")
 
 
 def test_exits_zero_with_every_target_reached(default_run: tuple[int, str, dict]) -> None:

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.integration.conftest import ROOT, read_summary
+from tests.integration.conftest import ROOT, run_up
 
 pytestmark = pytest.mark.integration
 SCENARIO = ROOT / "sim" / "scenarios" / "many_targets.toml"
@@ -20,27 +20,9 @@ SCENARIO = ROOT / "sim" / "scenarios" / "many_targets.toml"
 
 @pytest.fixture(scope="module")
 def summary(tmp_path_factory: pytest.TempPathFactory) -> dict:
-    runs = tmp_path_factory.mktemp("runs")
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "central.cli",
-            "up",
-            str(SCENARIO),
-            "--quiet",
-            "--runs-dir",
-            str(runs),
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=300,
-        start_new_session=True,
-    )
-    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
-    (run_dir,) = [p for p in runs.iterdir() if p.is_dir() and not p.is_symlink()]
-    return read_summary(run_dir)
+    code, stdout, summary = run_up(SCENARIO, tmp_path_factory.mktemp("runs"))
+    assert code == 0, stdout[-3000:]
+    return summary
 
 
 def test_every_target_is_visited_once_within_the_radius(summary: dict) -> None:

@@ -3,39 +3,18 @@ target together, at the time central fixed."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import pytest
 
-from tests.integration.conftest import ROOT, read_summary
+from tests.integration.conftest import ROOT, run_up
 
 pytestmark = pytest.mark.integration
 SCENARIO = ROOT / "sim" / "scenarios" / "rendezvous.toml"
 
 
 def test_three_units_arrive_together_on_time(tmp_path_factory: pytest.TempPathFactory) -> None:
-    runs = tmp_path_factory.mktemp("runs")
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "central.cli",
-            "up",
-            str(SCENARIO),
-            "--quiet",
-            "--runs-dir",
-            str(runs),
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=240,
-        start_new_session=True,
-    )
-    assert result.returncode == 0, result.stdout + result.stderr
-    (run_dir,) = [p for p in runs.iterdir() if p.is_dir() and not p.is_symlink()]
-    (target,) = read_summary(run_dir)["targets"]
+    code, stdout, summary = run_up(SCENARIO, tmp_path_factory.mktemp("runs"))
+    assert code == 0, stdout[-3000:]
+    (target,) = summary["targets"]
     assert sorted(target["vehicle_ids"]) == [1, 2, 3]
     arrivals = {int(v): t for v, t in target["arrivals_s"].items()}
     scheduled = {int(v): t for v, t in target["scheduled_s"].items()}

@@ -74,3 +74,16 @@ def test_a_staggered_rendezvous_arrives_in_priority_order() -> None:
     assert times[2] - times[1] == pytest.approx(3.0, abs=0.2)
     for vehicle, arrived in target.arrivals_s.items():
         assert arrived == pytest.approx(target.scheduled_s[vehicle], abs=0.2)
+
+
+def test_late_camera_fixes_are_fused_at_their_capture_time() -> None:
+    import msgspec
+
+    scenario, _ = load_scenario(DEFAULT)
+    late = msgspec.structs.replace(scenario, sim={"camera_latency_s": 0.25})
+    run = BatchRun(late)
+    monitor = run.run()
+    assert monitor.success
+    errors = [v["final_estimate_error_m"] for v in monitor.summary()["vehicles"]]
+    assert max(errors) < 0.02
+    assert all(a.health.level == "ok" for a in run.agents.values())

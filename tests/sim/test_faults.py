@@ -150,3 +150,24 @@ def test_faults_injected_at_run_time_count_from_now() -> None:
 def test_a_fault_on_an_unknown_vehicle_is_a_scenario_error() -> None:
     with pytest.raises(msgspec.ValidationError, match="do not have|does not have"):
         node({"kind": "kidnap", "vehicle": 9})
+
+
+def test_camera_frames_arrive_late_but_stamped_when_taken() -> None:
+    scenario = msgspec.convert(
+        {
+            "name": "late",
+            "map": {"width_m": 5.0, "height_m": 5.0},
+            "vehicles": [{"id": 1, "x_m": 1.0, "y_m": 1.0}],
+            "sim": {"camera_latency_s": 0.3, "camera_dropout": 0.0},
+        },
+        Scenario,
+    )
+    sim = SimNode(scenario, sim_config(scenario), KEYS, np.random.default_rng(0))
+    delivered = []
+    while sim.time_s < 2.0:
+        delivered += [
+            (sim.time_ns, m.capture_ns) for _, m in sim.outputs() if isinstance(m, CameraFrame)
+        ]
+        sim.advance({})
+    assert len(delivered) == 17  # frames of 0.0 .. 1.6 s; later ones are still on their way
+    assert all(sent - taken == 300_000_000 for sent, taken in delivered)
