@@ -32,6 +32,7 @@ from numba import njit
 
 from agent.planning.astar import GridPath, PlanStatus
 from agent.planning.heap import sift_down, sift_up
+from agent.planning.jps import _octile
 
 SQRT2 = math.sqrt(2.0)
 
@@ -54,13 +55,6 @@ def _steps(width: int) -> tuple:
         d_row, d_col = MOVES[k]
         offset[k], side_row[k], side_col[k] = d_row * width + d_col, d_row * width, d_col
     return offset, side_row, side_col
-
-
-@njit(cache=True, inline="always")
-def _octile(a: int, b: int, width: int) -> float:
-    dr = abs(a // width - b // width)
-    dc = abs(a % width - b % width)
-    return max(dr, dc) + (SQRT2 - 1.0) * min(dr, dc)
 
 
 @njit(cache=True)

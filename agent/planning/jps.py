@@ -19,6 +19,7 @@ import numpy as np
 from numba import njit
 
 from agent.planning.astar import GridPath, PlanStatus
+from agent.planning.heap import pop, sift_up
 
 SQRT2 = math.sqrt(2.0)
 _EMPTY = np.zeros(0, dtype=np.int64)
@@ -29,47 +30,6 @@ def _octile(a: int, b: int, width: int) -> float:
     dr = abs(a // width - b // width)
     dc = abs(a % width - b % width)
     return max(dr, dc) + (SQRT2 - 1.0) * min(dr, dc)
-
-
-@njit(cache=True)
-def _heap_push(
-    keys: np.ndarray, tie: np.ndarray, nodes: np.ndarray, size: int, key: float, g: float, node: int
-) -> int:
-    """Push onto a binary min-heap on (key, -g); returns the new size."""
-    i = size
-    while i > 0:
-        parent = (i - 1) >> 1
-        if keys[parent] < key or (keys[parent] == key and tie[parent] >= g):
-            break
-        keys[i], tie[i], nodes[i] = keys[parent], tie[parent], nodes[parent]
-        i = parent
-    keys[i], tie[i], nodes[i] = key, g, node
-    return size + 1
-
-
-@njit(cache=True)
-def _heap_pop(keys: np.ndarray, tie: np.ndarray, nodes: np.ndarray, size: int) -> tuple:
-    """Pop the smallest (key, -g); returns (node, g, new size)."""
-    node, g = nodes[0], tie[0]
-    size -= 1
-    key, last_g, last = keys[size], tie[size], nodes[size]
-    i = 0
-    while True:
-        child = 2 * i + 1
-        if child >= size:
-            break
-        right = child + 1
-        if right < size and (
-            keys[right] < keys[child] or (keys[right] == keys[child] and tie[right] > tie[child])
-        ):
-            child = right
-        if key < keys[child] or (key == keys[child] and last_g >= tie[child]):
-            break
-        keys[i], tie[i], nodes[i] = keys[child], tie[child], nodes[child]
-        i = child
-    if size > 0:
-        keys[i], tie[i], nodes[i] = key, last_g, last
-    return node, g, size
 
 
 # The 8 directions as (row step, column step); straight ones first.
@@ -170,36 +130,39 @@ def _search(
     keys: np.ndarray,
     tie: np.ndarray,
     nodes: np.ndarray,
+    pos: np.ndarray,
 ) -> tuple:
-    """JPS+ from start to goal on a padded grid. Returns (reached, expanded, overflow)."""
+    """JPS+ from start to goal on a padded grid, with an indexed heap (decrease-key: each node
+    in it at most once, so it never outgrows the map). Returns (reached, expanded)."""
     seen[start], g[start], parent[start] = stamp, 0.0, -1
-    size = _heap_push(keys, tie, nodes, 0, _octile(start, goal, width), 0.0, start)
+    keys[0], tie[0], nodes[0] = _octile(start, goal, width), 0.0, start
+    sift_up(keys, tie, nodes, pos, 0)
+    size = 1
     expanded = 0
-    capacity = keys.shape[0]
     directions = np.empty(8, dtype=np.int64)
     while size > 0:
-        node, g_node, size = _heap_pop(keys, tie, nodes, size)
-        if closed[node] == stamp or g_node > g[node]:
-            continue
+        node, size = pop(keys, tie, nodes, pos, size)
+        g_node = g[node]
         closed[node] = stamp
         expanded += 1
         if node == goal:
-            return True, expanded, False
+            return True, expanded
         count = _successor_directions(free, width, node, parent[node], directions)
         for i in range(count):
             jump = _successor(jumps, width, node, directions[i], goal)
             if jump < 0 or closed[jump] == stamp:
                 continue
             g_new = g_node + _octile(node, jump, width)
-            if seen[jump] == stamp and g[jump] <= g_new:
+            queued = seen[jump] == stamp
+            if queued and g[jump] <= g_new:
                 continue
-            if size >= capacity:
-                return False, expanded, True
             seen[jump], g[jump], parent[jump] = stamp, g_new, node
-            size = _heap_push(
-                keys, tie, nodes, size, g_new + _octile(jump, goal, width), g_new, jump
-            )
-    return False, expanded, False
+            slot = pos[jump] if queued else size
+            if not queued:
+                size += 1
+            keys[slot], tie[slot], nodes[slot] = g_new + _octile(jump, goal, width), g_new, jump
+            sift_up(keys, tie, nodes, pos, slot)
+    return False, expanded
 
 
 @njit(cache=True)
@@ -266,13 +229,11 @@ class JumpPointPlanner:
             self.parent = np.zeros(size, dtype=np.int64)
             self.seen = np.zeros(size, dtype=np.int64)
             self.closed = np.zeros(size, dtype=np.int64)
-            self._grow_heap(max(1024, size // 8))
+            self.keys = np.zeros(size)
+            self.tie = np.zeros(size)
+            self.nodes = np.zeros(size, dtype=np.int64)
+            self.pos = np.zeros(size, dtype=np.int64)
             self.stamp = 0
-
-    def _grow_heap(self, capacity: int) -> None:
-        self.keys = np.zeros(capacity)
-        self.tie = np.zeros(capacity)
-        self.nodes = np.zeros(capacity, dtype=np.int64)
 
     def _index(self, cell: tuple[int, int]) -> int:
         return (cell[0] + 1) * self.width + cell[1] + 1
@@ -287,26 +248,23 @@ class JumpPointPlanner:
             return GridPath(PlanStatus.START_BLOCKED, [], math.inf, 0)
         if not self.free[t]:
             return GridPath(PlanStatus.GOAL_BLOCKED, [], math.inf, 0)
-        while True:
-            self.stamp += 1
-            reached, expanded, overflow = _search(
-                self.free,
-                self.jumps,
-                self.width,
-                s,
-                t,
-                self.g,
-                self.parent,
-                self.seen,
-                self.closed,
-                self.stamp,
-                self.keys,
-                self.tie,
-                self.nodes,
-            )
-            if not overflow:
-                break
-            self._grow_heap(2 * self.keys.size)
+        self.stamp += 1
+        reached, expanded = _search(
+            self.free,
+            self.jumps,
+            self.width,
+            s,
+            t,
+            self.g,
+            self.parent,
+            self.seen,
+            self.closed,
+            self.stamp,
+            self.keys,
+            self.tie,
+            self.nodes,
+            self.pos,
+        )
         if not reached:
             return GridPath(PlanStatus.UNREACHABLE, [], math.inf, int(expanded))
         return GridPath(PlanStatus.OK, self._cells(t), float(self.g[t]), int(expanded))

@@ -76,15 +76,13 @@ def test_planner_reuse_gives_the_same_answers_as_fresh_planners() -> None:
         assert (again.status, again.length_cells) == (fresh.status, fresh.length_cells)
 
 
-def test_a_small_heap_grows_instead_of_failing() -> None:
+def test_many_jump_points_stay_optimal() -> None:
     blocked = np.zeros((80, 80), dtype=bool)
     blocked[2::4, 2::4] = True  # isolated posts: every one makes forced neighbours
-    planner = JumpPointPlanner(blocked)
-    planner._grow_heap(2)
-    path = planner.search((0, 0), (79, 79))
+    path = JumpPointPlanner(blocked).search((0, 0), (79, 79))
     expected = dijkstra_lengths(blocked, (0, 0))[79, 79]
     assert path.length_cells == pytest.approx(expected)
-    assert planner.keys.size > 2
+    assert path.expanded > 50  # the posts did make jump points
 
 
 @pytest.mark.parametrize(
