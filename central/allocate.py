@@ -19,7 +19,7 @@ import numpy as np
 from central.assignment.auction import InfeasibleAssignment, auction_assign
 from central.assignment.closest import closest_unit
 from central.assignment.multi_auction import solve_multi_auction
-from central.assignment.routes import Objective, RoutingProblem, route_lengths
+from central.assignment.routes import Objective, RoutingProblem, distances, route_lengths
 
 Point = tuple[float, float]
 BIG_M = 1e9  # cost of a dummy unit: a target it gets is left for later
@@ -158,4 +158,4 @@ def warm_up_allocators() -> None:
 def euclidean_matrix(points: Sequence[Point]) -> np.ndarray:
     """Straight-line lengths between points (m)."""
     xy = np.asarray(points, dtype=float).reshape(-1, 2)
-    return np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
+    return distances(xy, xy)

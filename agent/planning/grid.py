@@ -107,6 +107,7 @@ def inflate_obstacles(
     Distances are Euclidean between cell centres (cells * cell_m), the comparison inclusive.
     With border_blocked, every cell outside the map counts as blocked, so cells within
     radius_m of the map edge are blocked too. Returns a new bool array of blocked's shape.
+    Any number of dimensions works (voxel.inflate_obstacles_3d uses it for volumes).
     """
     source = np.asarray(blocked, dtype=bool)
     if border_blocked:
@@ -120,7 +121,7 @@ def inflate_obstacles(
         distance_cells = ndimage.distance_transform_edt(~source)
         inflated = distance_cells <= max(radius_m, 0.0) / cell_m + _DISTANCE_SLACK_CELLS
     if border_blocked:
-        inflated = inflated[1:-1, 1:-1]
+        inflated = inflated[(slice(1, -1),) * inflated.ndim]
     return np.asarray(inflated, dtype=bool)
 
 

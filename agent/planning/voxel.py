@@ -13,7 +13,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
+
+from agent.planning.grid import inflate_obstacles
 
 # Slack on "distance <= radius" comparisons so that a radius that is an exact multiple of the
 # cell size is not lost to floating-point rounding (units: cells).
@@ -139,19 +140,7 @@ def inflate_obstacles_3d(
     source = np.asarray(blocked, dtype=bool)
     if source.ndim != 3:
         raise ValueError(f"blocked must be a 3D (nz, ny, nx) array, got shape {source.shape}")
-    if border_blocked:
-        # One shell of outside voxels suffices: the nearest outside voxel is always in it.
-        source = np.pad(source, 1, mode="constant", constant_values=True)
-    if not source.any():
-        inflated = np.zeros(source.shape, dtype=bool)
-    else:
-        # distance_transform_edt measures, for each non-zero (free) voxel, the distance in
-        # voxels to the nearest zero (blocked) voxel.
-        distance_cells = ndimage.distance_transform_edt(~source)
-        inflated = distance_cells <= max(radius_m, 0.0) / cell_m + _DISTANCE_SLACK_CELLS
-    if border_blocked:
-        inflated = inflated[1:-1, 1:-1, 1:-1]
-    return np.asarray(inflated, dtype=bool)
+    return inflate_obstacles(source, radius_m, cell_m, border_blocked)
 
 
 @dataclass(eq=False)

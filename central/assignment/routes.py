@@ -57,9 +57,16 @@ class RoutingProblem:
         """Straight-line costs between points (metres); closed: tours back to each start."""
         units = np.asarray(unit_xy, dtype=float).reshape(-1, 2)
         targets = np.asarray(target_xy, dtype=float).reshape(-1, 2)
-        start = np.hypot(*(units[:, None, :] - targets[None, :, :]).transpose(2, 0, 1))
-        between = np.hypot(*(targets[:, None, :] - targets[None, :, :]).transpose(2, 0, 1))
+        start = distances(units, targets)
+        between = distances(targets, targets)
         return RoutingProblem(start, between, start.copy() if closed else None)
+
+
+def distances(a_xy: np.ndarray, b_xy: np.ndarray) -> np.ndarray:
+    """(len(a), len(b)) straight-line distances between two sets of points (m)."""
+    a = np.asarray(a_xy, dtype=float).reshape(-1, 2)
+    b = np.asarray(b_xy, dtype=float).reshape(-1, 2)
+    return np.hypot(*(a[:, None, :] - b[None, :, :]).transpose(2, 0, 1))
 
 
 def route_length(problem: RoutingProblem, unit: int, route: Sequence[int]) -> float:
