@@ -13,6 +13,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "plan": ("agent.plan_cli", "plan a MovingAI benchmark with the onboard planner, check lengths"),
     "fault": ("central.fault_cli", "inject faults at run time, list them"),
     "mode": ("central.mode_cli", "switch central's coordination mode at run time"),
+    "goto": ("central.goto_cli", "send one vehicle to a point at run time"),
     "plot": ("sim.plot", "draw a run: planned, true and estimated paths, deviation (PNG)"),
     "router": ("central.router", "run the embedded Zenoh router"),
     "sim": ("sim.process", "run the simulator of a scenario"),

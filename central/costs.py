@@ -30,6 +30,13 @@ class PlannerCosts:
         path = plan_path(self.grid, a, b)
         return path.length_m if path.status is PlanStatus.OK else math.inf
 
+    def is_free(self, x_m: float, y_m: float) -> bool:
+        """Inside the map and outside every inflated obstacle (always, without a grid)."""
+        if self.grid is None:
+            return True
+        row, col = self.grid.spec.world_to_cell(x_m, y_m)
+        return self.grid.spec.in_bounds(row, col) and not bool(self.grid.inflated[row, col])
+
     def between(self, points: Sequence[Point]) -> np.ndarray:
         """(n, n) symmetric matrix of lengths between points, zero diagonal."""
         n = len(points)

@@ -53,6 +53,12 @@ def build_parser() -> argparse.ArgumentParser:
     inject.add_argument(
         "--rate", type=float, default=0.01, help="battery_drain: charge lost per second"
     )
+    inject.add_argument(
+        "--delay", type=float, default=0.0, help="neighbour_link: delay of what it hears (s)"
+    )
+    inject.add_argument(
+        "--drop", type=float, default=0.0, help="neighbour_link: fraction of it lost (0..1)"
+    )
     sub.add_parser("list", help="the faults scheduled and injected, and which are in force")
     for command in sub.choices.values():
         command.add_argument("--run", help="a run folder of `swarm up` (its connection.json)")
@@ -86,6 +92,8 @@ def _act(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
         dy_m=args.dy,
         std_radps=args.std,
         rate_per_s=args.rate,
+        delay_s=args.delay,
+        drop_fraction=args.drop,
     )
     message = InjectFault(header=Header(stamp_ns=0, sender="cli/fault", seq=0), fault=fault)
     for _ in range(ATTEMPTS):
@@ -115,6 +123,7 @@ def _render(listing: FaultList) -> None:
             "camera_bias": f"({fault.dx_m}, {fault.dy_m}) m",
             "encoder_noise": f"{fault.std_radps} rad/s",
             "battery_drain": f"{fault.rate_per_s}/s",
+            "neighbour_link": f"{fault.delay_s} s late, {fault.drop_fraction:.0%} lost",
         }.get(fault.kind, "")
         table.add_row(
             fault.kind,

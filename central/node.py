@@ -21,6 +21,7 @@ import numpy as np
 
 from central.allocate import allocate, euclidean_matrix
 from central.assignment.rendezvous import Candidate, plan_rendezvous
+from central.assignment.slots import assign_slots, meeting_slots
 from central.config import CentralConfig
 from central.registry import (
     BidRound,
@@ -30,6 +31,7 @@ from central.registry import (
     build_status,
 )
 from messages.central import (
+    AddTarget,
     Assignment,
     BidRequest,
     CentralStatus,
@@ -50,9 +52,11 @@ ABLE_MODES = (Mode.IDLE, Mode.ARRIVED, Mode.GOING, Mode.BLOCKED)  # can take a n
 
 
 class CentralNode:
-    """targets: the scenario's target specs (rendezvous sizes), by id. priorities: vehicle id
-    -> priority for staggered arrivals. between: path lengths between points on central's map
-    (default: straight lines)."""
+    """targets: the scenario's target specs (rendezvous sizes, named vehicles), by id.
+    priorities: vehicle id -> priority for staggered arrivals. between: path lengths between
+    points on central's map (default: straight lines). slot_spacing_m: how far apart (centre
+    to centre, m) the units of a rendezvous stand around its target (0: on the target).
+    is_free(x_m, y_m): False inside an inflated obstacle of central's map (slots avoid it)."""
 
     def __init__(
         self,
@@ -61,6 +65,8 @@ class CentralNode:
         targets: Sequence[TargetSpec] = (),
         priorities: Mapping[int, int] | None = None,
         between: Callable[[Sequence[Point]], np.ndarray] = euclidean_matrix,
+        slot_spacing_m: float = 0.0,
+        is_free: Callable[[float, float], bool] | None = None,
     ) -> None:
         self.config = config
         self.keys = keys
@@ -68,6 +74,8 @@ class CentralNode:
         self.target_specs = {t.id: t for t in targets}
         self.priorities = dict(priorities or {})
         self.between = between
+        self.slot_spacing_m = slot_spacing_m
+        self.is_free = is_free
         self.stamper = Stamper("central/0")
         self.vehicles: dict[int, VehicleRecord] = {}
         self.targets: dict[str, TargetRecord] = {}
@@ -126,6 +134,8 @@ class CentralNode:
             case Health():
                 out = self._on_health(now_s, message)
                 return out + self.tick(now_s)
+            case AddTarget():
+                self._add_target(message)
             case SetMode():
                 _LOG.info(
                     "mode %s, objective %s (was %s, %s)",
@@ -152,6 +162,7 @@ class CentralNode:
                 frame.capture_ns,
                 units=spec.units if spec else 1,
                 stagger_s=spec.stagger_s if spec else 0.0,
+                for_vehicles=spec.for_vehicles if spec else (),
             )
             self.dirty = True
             _LOG.info(
@@ -161,6 +172,32 @@ class CentralNode:
                 fix.y_m,
                 frame.capture_ns / 1e9,
             )
+
+    def _add_target(self, message: AddTarget) -> None:
+        """A target from the operator (`swarm goto`): like one the camera found."""
+        if message.target_id in self.targets:
+            _LOG.warning("operator target %s: that id exists, ignored", message.target_id)
+            return
+        if not (math.isfinite(message.x_m) and math.isfinite(message.y_m)):
+            _LOG.warning("operator target %s: position not finite, ignored", message.target_id)
+            return
+        self.targets[message.target_id] = TargetRecord(
+            message.target_id,
+            message.x_m,
+            message.y_m,
+            self.sim_ns,
+            units=max(1, len(message.for_vehicles)),
+            for_vehicles=tuple(message.for_vehicles),
+        )
+        self.dirty = True
+        _LOG.info(
+            "operator (%s) adds target %s at (%.2f, %.2f) for vehicles %s",
+            message.header.sender,
+            message.target_id,
+            message.x_m,
+            message.y_m,
+            list(message.for_vehicles) or "any",
+        )
 
     def _on_state(self, state: VehicleState) -> None:
         record = self._vehicle(state.vehicle_id)
@@ -215,7 +252,7 @@ class CentralNode:
             if target.target_id in vehicle.plan:
                 vehicle.plan.remove(target.target_id)
         target.status, target.vehicle_ids, target.arrive_at_ns = "pending", [], {}
-        target.arrived_ns = {}
+        target.arrived_ns, target.slots_xy = {}, {}
 
     # -- rounds ----------------------------------------------------------------------------
     def has_pending(self) -> bool:
@@ -264,6 +301,12 @@ class CentralNode:
             key=lambda t: (t.seen_ns, t.target_id),
         )
         free = self.free_vehicles()
+        for named in (t for t in waiting if t.for_vehicles):
+            if set(named.for_vehicles) <= set(free):
+                return self._ask(
+                    now_s, [named], set(named.for_vehicles), rendezvous=named.units > 1, named=True
+                )
+        waiting = [t for t in waiting if not t.for_vehicles]
         meeting = next((t for t in waiting if t.units > 1), None)
         if meeting is not None and len(free) >= meeting.units:
             return self._ask(now_s, [meeting], set(free), rendezvous=True)
@@ -277,6 +320,7 @@ class CentralNode:
                 t
                 for t in self.targets.values()
                 if t.units == 1
+                and not t.for_vehicles
                 and (t.status == "assigned" or (t.status == "pending" and now_s >= t.retry_after_s))
             ),
             key=lambda t: (t.seen_ns, t.target_id),
@@ -294,10 +338,17 @@ class CentralNode:
             return False
         if vehicle.state.mode not in ABLE_MODES:
             return False
-        return all(self.targets[t].units == 1 for t in vehicle.plan)
+        return all(
+            self.targets[t].units == 1 and not self.targets[t].for_vehicles for t in vehicle.plan
+        )
 
     def _ask(
-        self, now_s: float, targets: list[TargetRecord], asked: set[int], rendezvous: bool
+        self,
+        now_s: float,
+        targets: list[TargetRecord],
+        asked: set[int],
+        rendezvous: bool,
+        named: bool = False,
     ) -> list[tuple[str, Any]]:
         if not targets or not asked:
             return []
@@ -310,6 +361,7 @@ class CentralNode:
             asked,
             now_s + self.config.bid_deadline_s,
             rendezvous,
+            named=named,
         )
         self._next_round += 1
         key = self.keys.bid_request
@@ -333,7 +385,7 @@ class CentralNode:
             record = self.vehicles.get(vehicle_id)
             if record is None or not record.alive or not bid.costs:
                 continue
-            if current.rendezvous or self.mode == "closest":
+            if current.rendezvous or current.named or self.mode == "closest":
                 if not (bid.available and vehicle_id in self.free_vehicles()):
                     continue
             elif not self._can_replan(record):
@@ -362,7 +414,7 @@ class CentralNode:
             for v, c in costs.items()
         }
         allocation = allocate(
-            self.mode,
+            "closest" if current.named else self.mode,
             self.objective,
             [t.target_id for t in targets],
             [t.xy for t in targets],
@@ -416,6 +468,7 @@ class CentralNode:
             return [self._assignment(current, costs, "rendezvous", {}, {}, {})]
         target.status, target.vehicle_ids = "assigned", list(meeting.units)
         target.arrive_at_ns = {v: self.sim_ns + int(t * 1e9) for v, t in meeting.arrival_s.items()}
+        target.slots_xy = self._slots(target, meeting.units)
         for vehicle_id in meeting.units:
             out += self._command_plan(
                 now_s, self.vehicles[vehicle_id], [target_id], target.arrive_at_ns[vehicle_id]
@@ -423,9 +476,23 @@ class CentralNode:
         plans = {v: (target_id,) for v in meeting.units}
         lengths = {v: candidates[v].path_length_m for v in meeting.units}
         out.append(
-            self._assignment(current, costs, "rendezvous", plans, lengths, target.arrive_at_ns)
+            self._assignment(
+                current, costs, "rendezvous", plans, lengths, target.arrive_at_ns, target.slots_xy
+            )
         )
         return out
+
+    def _slots(self, target: TargetRecord, units: Sequence[int]) -> dict[int, Point]:
+        """Where each unit of a rendezvous stands: distinct slots around the target."""
+        slots = meeting_slots(target.xy, len(units), self.slot_spacing_m, self.is_free)
+        if slots is None:
+            self.warn(f"rendezvous {target.target_id}: no free slots around it; all meet on it")
+            slots = [target.xy] * len(units)
+        here = {}
+        for v in units:
+            state = self.vehicles[v].state
+            here[v] = (state.x_m, state.y_m) if state is not None else target.xy
+        return assign_slots(here, slots)
 
     def _command_plan(
         self, now_s: float, record: VehicleRecord, plan: list[str], arrive_at_ns: int = 0
@@ -444,13 +511,14 @@ class CentralNode:
             record.command = Release(header=header, vehicle_id=vehicle_id, command_id=command_id)
         elif len(plan) == 1:
             target = self.targets[plan[0]]
+            x_m, y_m = target.slots_xy.get(vehicle_id, target.xy)
             record.command = GoTo(
                 header=header,
                 vehicle_id=vehicle_id,
                 command_id=command_id,
                 target_id=target.target_id,
-                x_m=target.x_m,
-                y_m=target.y_m,
+                x_m=x_m,
+                y_m=y_m,
                 arrive_at_ns=arrive_at_ns,
             )
         else:
@@ -488,6 +556,7 @@ class CentralNode:
         plans: Mapping[int, tuple[str, ...]],
         lengths: Mapping[int, float],
         arrivals_ns: Mapping[int, int],
+        slots_xy: Mapping[int, Point] | None = None,
     ) -> tuple[str, Assignment]:
         key = self.keys.assignment
         first = current.target_ids[0]
@@ -508,6 +577,7 @@ class CentralNode:
             route_lengths_m=dict(lengths),
             unit_xy={v: (s.x_m, s.y_m) for v, s in states.items() if s is not None},
             target_xy={t: self.targets[t].xy for t in current.target_ids},
+            slots_xy=dict(slots_xy or {}),
         )
 
     # -- status ----------------------------------------------------------------------------

@@ -14,10 +14,11 @@ import zenoh
 from agent.config import agent_config
 from agent.planning.grid import scenario_grid
 from central.allocate import warm_up_allocators
+from central.assignment.slots import slot_spacing_m
 from central.config import central_config
 from central.costs import PlannerCosts
 from central.node import CentralNode
-from messages.central import SetMode
+from messages.central import AddTarget, SetMode
 from messages.keys import Keys, id_from_key
 from messages.sim import CameraFrame
 from messages.transport import (
@@ -58,6 +59,8 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
         scenario.targets,
         {v.id: v.priority for v in scenario.vehicles},
         costs.between,
+        slot_spacing_m=slot_spacing_m(scenario.vehicle.body_radius_m),
+        is_free=costs.is_free,
     )
     lock = threading.Lock()  # the status queryable reads the node from Zenoh's thread
     shell = Shell(session, keys, "central", 0)
@@ -79,6 +82,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     shell.subscribe(keys.bid_all, Bid)
     shell.subscribe(keys.health_all, Health)
     shell.subscribe(keys.central_command, SetMode)
+    shell.subscribe(keys.central_targets, AddTarget)
     shell.watch_alive(keys.alive_all("agent"), on_alive)
     shell.serve(keys.central_status, status)
     warm_up_allocators()  # compile or load them before the first round needs them

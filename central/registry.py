@@ -37,10 +37,12 @@ class TargetRecord:
     seen_ns: int
     units: int = 1  # > 1: a rendezvous of that many units
     stagger_s: float = 0.0
+    for_vehicles: tuple[int, ...] = ()  # only these vehicles may take it (empty: any)
     status: str = "pending"  # pending | bidding | assigned | reached
     vehicle_ids: list[int] = field(default_factory=list)
     arrive_at_ns: dict[int, int] = field(default_factory=dict)  # rendezvous times
     arrived_ns: dict[int, int] = field(default_factory=dict)
+    slots_xy: dict[int, Point] = field(default_factory=dict)  # rendezvous: each unit's slot
     reached_ns: int = 0
     retry_after_s: float = -math.inf
 
@@ -61,6 +63,7 @@ class BidRound:
     deadline_s: float
     rendezvous: bool
     bids: dict[int, Bid] = field(default_factory=dict)
+    named: bool = False  # a target for named vehicles: asked of them only, closest rule
 
 
 def build_status(

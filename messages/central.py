@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 import msgspec
 
@@ -45,6 +45,7 @@ class Assignment(msgspec.Struct, frozen=True, kw_only=True):
     routes: routes only: vehicle id -> target ids in visiting order, for every unit allocated.
     route_lengths_m: routes only: vehicle id -> the route's length from the bids (m).
     unit_xy / target_xy: the snapshot the allocation was made from (positions, m).
+    slots_xy: rendezvous only: vehicle id -> the point (m) it meets on, around the target.
     """
 
     header: Header
@@ -61,6 +62,7 @@ class Assignment(msgspec.Struct, frozen=True, kw_only=True):
     route_lengths_m: dict[int, float] = {}
     unit_xy: dict[int, tuple[float, float]] = {}
     target_xy: dict[str, tuple[float, float]] = {}
+    slots_xy: dict[int, tuple[float, float]] = {}
 
 
 class SetMode(msgspec.Struct, frozen=True, kw_only=True):
@@ -72,6 +74,20 @@ class SetMode(msgspec.Struct, frozen=True, kw_only=True):
     header: Header
     mode: CoordinationMode
     objective: ObjectiveName = "minsum"
+
+
+class AddTarget(msgspec.Struct, frozen=True, kw_only=True):
+    """The operator adds a target at run time (world frame, m).
+
+    for_vehicles: the vehicles it is for (empty: any); several make a rendezvous of all of
+    them. `swarm goto --vehicle N X Y` sends one for vehicle N.
+    """
+
+    header: Header
+    target_id: Annotated[str, msgspec.Meta(pattern=r"^[A-Za-z0-9_.-]{1,32}$")]
+    x_m: float
+    y_m: float
+    for_vehicles: tuple[Annotated[int, msgspec.Meta(ge=1, le=9999)], ...] = ()
 
 
 class VehicleEntry(msgspec.Struct, frozen=True, kw_only=True):

@@ -72,6 +72,13 @@ class Keys:
     def state_all(self) -> str:
         return f"{self.root}/vehicle/*/state"
 
+    def intent(self, vehicle_id: int) -> str:
+        return f"{self.root}/vehicle/{vehicle_id}/intent"
+
+    @property
+    def intent_all(self) -> str:
+        return f"{self.root}/vehicle/*/intent"
+
     def health(self, vehicle_id: int) -> str:
         return f"{self.root}/vehicle/{vehicle_id}/health"
 
@@ -110,6 +117,11 @@ class Keys:
     def central_command(self) -> str:
         """Operator -> central: SetMode."""
         return f"{self.root}/central/command"
+
+    @property
+    def central_targets(self) -> str:
+        """Operator -> central: AddTarget."""
+        return f"{self.root}/central/targets"
 
     @property
     def central_status(self) -> str:

@@ -77,7 +77,11 @@ class TargetSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_field
 
     units: how many units must meet there (a rendezvous, paper Fig. 3, when > 1): the closest
         free ones are sent with timed carrots so that they arrive together, at a time fixed by
-        the slowest of them; stagger_s > 0 spaces their arrivals by priority instead.
+        the slowest of them, each on its own slot around the target; stagger_s > 0 spaces
+        their arrivals by priority instead.
+    for_vehicles: the vehicles this target is for (empty: any). Central sends it to them,
+        whatever the coordination mode, once they are free; several make a rendezvous of all
+        of them (units is then their number).
     """
 
     id: Annotated[str, msgspec.Meta(pattern=r"^[A-Za-z0-9_.-]{1,32}$")]
@@ -86,6 +90,18 @@ class TargetSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_field
     appear_at_s: NonNegativeFloat = 0.0
     units: Annotated[int, msgspec.Meta(ge=1, le=64)] = 1
     stagger_s: NonNegativeFloat = 0.0
+    for_vehicles: tuple[Annotated[int, msgspec.Meta(ge=1, le=9999)], ...] = ()
+
+    def __post_init__(self) -> None:
+        named = len(self.for_vehicles)
+        if len(set(self.for_vehicles)) != named:
+            raise ValueError(f"for_vehicles names a vehicle twice: {list(self.for_vehicles)}")
+        if named > 1 and self.units == 1:
+            msgspec.structs.force_setattr(self, "units", named)
+        elif named and self.units != named:
+            raise ValueError(
+                f"units = {self.units} but for_vehicles names {named} vehicles: they must agree"
+            )
 
 
 FaultKind = Literal[
@@ -100,6 +116,7 @@ FaultKind = Literal[
     "battery_drain",
     "link_drop",
     "agent_killed",
+    "neighbour_link",
 ]
 FAULT_KINDS: tuple[str, ...] = typing.get_args(FaultKind)
 
@@ -114,6 +131,9 @@ class FaultSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields
     noise std_radps. encoder_loss: no encoder readings. battery_drain: the battery loses
     rate_per_s of its charge per second. link_drop: its sensors and actuation are not
     delivered. agent_killed: its agent process is killed (kill -9) by `swarm up`.
+    neighbour_link: what this vehicle hears from its neighbours (their Intent, for collision
+    avoidance) arrives delay_s late and a drop_fraction of it is lost (the vehicle's radio:
+    the sim tells the agent in Sensors, and the agent applies it to what it receives).
     """
 
     kind: FaultKind
@@ -126,6 +146,8 @@ class FaultSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields
     dy_m: float = 0.0
     std_radps: NonNegativeFloat = 0.5
     rate_per_s: NonNegativeFloat = 0.01
+    delay_s: Annotated[float, msgspec.Meta(ge=0, le=10)] = 0.0
+    drop_fraction: Annotated[float, msgspec.Meta(ge=0, le=1)] = 0.0
 
     def active(self, now_s: float) -> bool:
         """True while the fault is in force (an instantaneous kidnap: only from at_s on)."""
@@ -166,6 +188,13 @@ class Scenario(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=
         unknown = sorted({f.vehicle for f in self.faults} - set(ids))
         if unknown:
             raise ValueError(f"faults name vehicles {unknown}, which the scenario does not have")
+        for target in self.targets:
+            unknown = sorted(set(target.for_vehicles) - set(ids))
+            if unknown:
+                raise ValueError(
+                    f"target {target.id}: for_vehicles names vehicles {unknown}, which the "
+                    "scenario does not have"
+                )
 
 
 def find_vehicle(scenario: Scenario, vehicle_id: int) -> VehicleSpec:

@@ -37,6 +37,8 @@ class Sensors(msgspec.Struct, frozen=True, kw_only=True):
     range_radius_m: the range sensor's reach; 0 when the vehicle has none.
     encoders_valid: False when the encoders gave no reading this tick (wheel fields are 0).
     battery_fraction: the battery's state of charge, 0..1.
+    neighbour_*: a neighbour_link fault in force: the vehicle's radio delivers what the
+        neighbours send this late (s) and loses this fraction of it.
     """
 
     header: Header
@@ -48,6 +50,8 @@ class Sensors(msgspec.Struct, frozen=True, kw_only=True):
     range_radius_m: float = 0.0
     encoders_valid: bool = True
     battery_fraction: float = 1.0
+    neighbour_delay_s: float = 0.0
+    neighbour_drop_fraction: float = 0.0
 
 
 class Actuation(msgspec.Struct, frozen=True, kw_only=True):
@@ -102,11 +106,26 @@ class TrueTarget(msgspec.Struct, frozen=True, kw_only=True):
     appeared: bool
 
 
+class VehicleContact(msgspec.Struct, frozen=True, kw_only=True):
+    """Two vehicles' bodies overlapping (true poses): one episode, from start_s while ongoing.
+
+    depth_m: the largest overlap seen, r_a + r_b - centre distance (horizontal), metres.
+    """
+
+    vehicle_a: int
+    vehicle_b: int
+    start_s: float
+    depth_m: float
+    ongoing: bool
+
+
 class Truth(msgspec.Struct, frozen=True, kw_only=True):
     """Ground truth of the world at one tick: for tests, the live view, summaries and recordings.
 
     late_ticks: lockstep ticks that started after the timeout instead of on every agent's answer.
     collisions: times a vehicle's body started overlapping an obstacle or the map's edge.
+    vehicle_contacts: every contact between two vehicles since the start (the first
+        MAX_CONTACTS_LISTED of them); vehicle_contact_count counts them all.
     """
 
     header: Header
@@ -116,6 +135,11 @@ class Truth(msgspec.Struct, frozen=True, kw_only=True):
     targets: tuple[TrueTarget, ...]
     late_ticks: int = 0
     collisions: int = 0
+    vehicle_contacts: tuple[VehicleContact, ...] = ()
+    vehicle_contact_count: int = 0
+
+
+MAX_CONTACTS_LISTED = 100
 
 
 class InjectFault(msgspec.Struct, frozen=True, kw_only=True):

@@ -56,6 +56,24 @@ class VehicleState(msgspec.Struct, frozen=True, kw_only=True):
     last_command_id: int = -1
 
 
+class Intent(msgspec.Struct, frozen=True, kw_only=True):
+    """What the neighbours need for collision avoidance (DRCA), published at
+    `[agent.avoidance] share_rate_hz`: where this vehicle is, how it moves and where its carrot
+    is, at header.stamp_ns (sim or vehicle time). World frame (ENU; z = 0 on the ground), m.
+
+    stuck: it has made no progress toward its carrot for a while (a tie-break gives way to it).
+    """
+
+    header: Header
+    vehicle_id: int
+    position_m: tuple[float, float, float]
+    velocity_mps: tuple[float, float, float]
+    carrot_m: tuple[float, float, float]
+    priority: int = 0
+    body_radius_m: float = 0.09
+    stuck: bool = False
+
+
 class Health(msgspec.Struct, frozen=True, kw_only=True):
     """The agent's own diagnosis of its vehicle."""
 

@@ -13,6 +13,7 @@ import numpy as np
 from agent.config import agent_config
 from agent.node import AgentNode
 from agent.planning.grid import scenario_grid
+from central.assignment.slots import slot_spacing_m
 from central.config import central_config
 from central.costs import PlannerCosts
 from central.node import CentralNode
@@ -36,12 +37,15 @@ class BatchRun:
         self.sim = SimNode(scenario, sim_config(scenario), keys, rng)
         config = agent_config(scenario)
         inflation_m = scenario.vehicle.body_radius_m + config.inflation_margin_m
+        costs = PlannerCosts(scenario_grid(scenario.map, inflation_m))
         self.central = CentralNode(
             central_config(scenario),
             keys,
             scenario.targets,
             {v.id: v.priority for v in scenario.vehicles},
-            PlannerCosts(scenario_grid(scenario.map, inflation_m)).between,
+            costs.between,
+            slot_spacing_m=slot_spacing_m(scenario.vehicle.body_radius_m),
+            is_free=costs.is_free,
         )
         self.agents = {v.id: AgentNode(v.id, scenario, config, keys) for v in scenario.vehicles}
         self.monitor = RunMonitor(scenario)
@@ -63,7 +67,7 @@ class BatchRun:
     def run(self, time_limit_s: float | None = None) -> RunMonitor:
         """Step until every target is reached or the time limit (sim time) passes."""
         limit = self.sim.scenario.success.time_limit_s if time_limit_s is None else time_limit_s
-        while self.sim.time_s < limit and not self.monitor.success:
+        while self.sim.time_s < limit and not self.monitor.complete:
             self.step()
         return self.monitor
 

@@ -295,8 +295,8 @@ def _watch(
                         f"{monitor.sim_time_s:6.2f} s  agent {fault.vehicle} killed (fault)"
                     )
             live.update(monitor)
-            if monitor.success:
-                return "success"
+            if monitor.complete:
+                return "success" if monitor.safe else "contact"
             if stop.is_set():
                 return "interrupted"
             if monitor.timed_out:

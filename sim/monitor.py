@@ -2,6 +2,8 @@
 
 Fed with Truth, VehicleState and Assignment messages; judges with ground truth: a target is
 reached when the unit assigned to it says it has arrived and is truly within reach_radius_m.
+A run succeeds when every target is reached and no body touched another body, an obstacle or
+the map's edge (the sim's true contacts, checked at every physics sub-step).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ class TargetProgress:
     vehicle_id: int = 0
     vehicle_ids: list[int] = field(default_factory=list)
     scheduled_s: dict[int, float] = field(default_factory=dict)  # rendezvous arrival times
+    slots_xy: dict[int, tuple[float, float]] = field(default_factory=dict)  # rendezvous slots
     arrivals_s: dict[int, float] = field(default_factory=dict)
     arrival_errors_m: dict[int, float] = field(default_factory=dict)
     bids_m: dict[int, float | None] = field(default_factory=dict)
@@ -58,6 +61,8 @@ class RunMonitor:
         self.true_xy: dict[int, list[tuple[float, float, float]]] = {}
         self.estimated_xy: dict[int, list[tuple[float, float, float]]] = {}
         self.paths: dict[int, list[tuple[float, list[tuple[float, float]]]]] = {}
+        self.vehicle_contacts: list[dict[str, Any]] = []
+        self.vehicle_contact_count = 0
 
     @property
     def sim_time_s(self) -> float:
@@ -106,6 +111,7 @@ class RunMonitor:
                     math.hypot(pose.x_m - before.x_m, pose.y_m - before.y_m)
                 )
         self.truth = truth
+        self._on_contacts(truth)
         for pose in truth.vehicles:
             self.true_xy.setdefault(pose.vehicle_id, []).append(
                 (truth.sim_time_ns / NS, pose.x_m, pose.y_m)
@@ -123,6 +129,24 @@ class RunMonitor:
                 self.events.append(
                     f"{progress.appeared_s:6.2f} s  target {target.target_id} appears"
                 )
+
+    def _on_contacts(self, truth: Truth) -> None:
+        """Vehicle-vehicle contacts: an event when one starts, the list kept up to date."""
+        for contact in truth.vehicle_contacts[len(self.vehicle_contacts) :]:
+            self.events.append(
+                f"{contact.start_s:6.2f} s  CONTACT vehicles {contact.vehicle_a} and "
+                f"{contact.vehicle_b}"
+            )
+        self.vehicle_contacts = [
+            {
+                "pair": [c.vehicle_a, c.vehicle_b],
+                "t_s": c.start_s,
+                "depth_m": c.depth_m,
+                "ongoing": c.ongoing,
+            }
+            for c in truth.vehicle_contacts
+        ]
+        self.vehicle_contact_count = truth.vehicle_contact_count
 
     def _on_state(self, state: VehicleState) -> None:
         """Arrivals: each target in the vehicle's visited_ids that it was sent to."""
@@ -142,9 +166,8 @@ class RunMonitor:
                 or state.vehicle_id in progress.arrivals_s
             ):
                 continue
-            self._arrive(
-                progress, state, math.hypot(pose.x_m - progress.x_m, pose.y_m - progress.y_m)
-            )
+            goal_x, goal_y = progress.slots_xy.get(state.vehicle_id, (progress.x_m, progress.y_m))
+            self._arrive(progress, state, math.hypot(pose.x_m - goal_x, pose.y_m - goal_y))
 
     def _arrive(self, progress: TargetProgress, state: VehicleState, error_m: float) -> None:
         arrived_s = state.header.stamp_ns / NS
@@ -178,6 +201,9 @@ class RunMonitor:
                     progress.vehicle_id = units[0]
                     progress.distance_at_assignment_m = self.travelled_m.get(units[0], 0.0)
                 progress.scheduled_s = {v: t / NS for v, t in assignment.arrivals_ns.items()}
+                progress.slots_xy = {
+                    v: xy for v, xy in assignment.slots_xy.items() if v in progress.vehicle_ids
+                }
         first = self.targets.get(assignment.target_id)
         if first is not None and assignment.bids:
             first.free_vehicles = list(assignment.free_vehicles)
@@ -199,8 +225,19 @@ class RunMonitor:
         ]
 
     @property
-    def success(self) -> bool:
+    def complete(self) -> bool:
+        """Every target reached (the run can end)."""
         return len(self.reached()) == len(self.targets)
+
+    @property
+    def safe(self) -> bool:
+        """No contact of any kind so far: vehicle-vehicle, vehicle-obstacle, map edge."""
+        collisions = self.truth.collisions if self.truth else 0
+        return self.vehicle_contact_count == 0 and collisions == 0
+
+    @property
+    def success(self) -> bool:
+        return self.complete and self.safe
 
     @property
     def timed_out(self) -> bool:
@@ -216,6 +253,7 @@ class RunMonitor:
             ],
             "map": [self.scenario.map.width_m, self.scenario.map.height_m],
             "targets": {t.target_id: [t.x_m, t.y_m] for t in self.targets.values()},
+            "vehicle_contacts": self.vehicle_contacts,
             "vehicles": {
                 str(v.id): {
                     "true": self.true_xy.get(v.id, []),
@@ -240,6 +278,8 @@ class RunMonitor:
             "sim_time_s": self.sim_time_s,
             "late_ticks": self.truth.late_ticks if self.truth else 0,
             "collisions": self.truth.collisions if self.truth else 0,
+            "vehicle_contacts": self.vehicle_contacts,
+            "vehicle_contact_count": self.vehicle_contact_count,
             "targets": [
                 vars(t)
                 | {"truth_at_appearance": {str(k): v for k, v in t.truth_at_appearance.items()}}

@@ -17,6 +17,7 @@ from messages.header import Stamper
 from messages.keys import Keys
 from messages.scenario import FaultSpec, Scenario
 from messages.sim import (
+    MAX_CONTACTS_LISTED,
     Actuation,
     CameraFrame,
     Clock,
@@ -27,13 +28,16 @@ from messages.sim import (
     TruePose,
     TrueTarget,
     Truth,
+    VehicleContact,
 )
 from sim.config import SimConfig
+from sim.contacts import ContactEpisode, ContactTracker
 from sim.faults import FaultSchedule
 from sim.vehicles.diffdrive import DiffDriveParams, DiffDriveState, step
 from sim.world import World
 
 NS = 1_000_000_000
+GROUND_BODY_HALF_HEIGHT_M = 0.05  # a ground robot's body: a 10 cm tall cylinder on the floor
 
 
 @dataclass
@@ -66,6 +70,8 @@ class SimNode:
     late_ticks: int = 0
     vehicles: dict[int, SimVehicle] = field(default_factory=dict)
     faults: FaultSchedule = field(default_factory=FaultSchedule)
+    contacts: ContactTracker = field(default_factory=ContactTracker)
+    new_contacts: list[ContactEpisode] = field(default_factory=list)  # since the shell looked
     _frames: list[CameraFrame] = field(default_factory=list)  # taken, not yet delivered
 
     def __post_init__(self) -> None:
@@ -148,9 +154,24 @@ class SimNode:
                 x_m=vehicle.state.x_m + fault.dx_m,
                 y_m=vehicle.state.y_m + fault.dy_m,
             )
-        for vehicle in self.vehicles.values():
-            self._step_vehicle(vehicle, now_s)
+        tracks = [self._step_vehicle(vehicle, now_s) for vehicle in self.vehicles.values()]
+        self._check_contacts(now_s, np.stack(tracks))
         self.tick += 1
+
+    def _check_contacts(self, now_s: float, tracks_xy: np.ndarray) -> None:
+        """Vehicle-vehicle contacts at every physics sub-step of the tick just stepped.
+
+        tracks_xy: (vehicles, substeps, 2) true positions at the end of each sub-step.
+        """
+        ids = list(self.vehicles)
+        count, substeps = tracks_xy.shape[0], tracks_xy.shape[1]
+        radii = np.full(count, self.params.body_radius_m)
+        half_heights = np.full(count, GROUND_BODY_HALF_HEIGHT_M)
+        positions = np.zeros((count, 3))
+        for index in range(substeps):
+            positions[:, :2] = tracks_xy[:, index]
+            at_s = now_s + (index + 1) * self.config.dt_s / substeps
+            self.new_contacts += self.contacts.observe(at_s, ids, positions, radii, half_heights)
 
     def inject(self, message: InjectFault) -> FaultSpec:
         """A fault from the operator, from now (relative) or at its absolute sim time."""
@@ -167,8 +188,10 @@ class SimNode:
     def link_dropped(self, vehicle_id: int) -> bool:
         return self.faults.any_active(vehicle_id, self.time_s, "link_drop") is not None
 
-    def _step_vehicle(self, vehicle: SimVehicle, now_s: float) -> None:
-        """Physics of one vehicle over one tick, with the faults in force."""
+    def _step_vehicle(self, vehicle: SimVehicle, now_s: float) -> np.ndarray:
+        """Physics of one vehicle over one tick, with the faults in force; returns its true
+        position (substeps, 2) at the end of every sub-step. Obstacle and map-edge contacts
+        are checked at every sub-step."""
         vid, nominal = vehicle.vehicle_id, self.params.wheel_radius_m
         radii = {"left": nominal, "right": nominal}
         for fault in self.faults.active(vid, now_s, "wheel_radius"):
@@ -184,7 +207,8 @@ class SimNode:
         substeps = self.config.physics_substeps
         dt = self.config.dt_s / substeps
         sum_left = sum_right = 0.0
-        for _ in range(substeps):
+        track = np.empty((substeps, 2))
+        for index in range(substeps):
             before = vehicle.state
             if stopped:
                 before = replace(before, **{f"wheel_{w}_radps": 0.0 for w in stopped})
@@ -196,14 +220,16 @@ class SimNode:
             vehicle.distance_m += math.hypot(
                 vehicle.state.x_m - before.x_m, vehicle.state.y_m - before.y_m
             )
+            track[index] = (vehicle.state.x_m, vehicle.state.y_m)
+            hit = self.world.in_collision(
+                vehicle.state.x_m, vehicle.state.y_m, self.params.body_radius_m
+            )
+            if hit and not vehicle.in_collision:
+                vehicle.collisions += 1
+            vehicle.in_collision = hit
         vehicle.measured_left_radps = sum_left / substeps
         vehicle.measured_right_radps = sum_right / substeps
-        hit = self.world.in_collision(
-            vehicle.state.x_m, vehicle.state.y_m, self.params.body_radius_m
-        )
-        if hit and not vehicle.in_collision:
-            vehicle.collisions += 1
-        vehicle.in_collision = hit
+        return track
 
     def truth(self) -> Truth:
         key = self.keys.truth
@@ -229,6 +255,17 @@ class SimNode:
             ),
             late_ticks=self.late_ticks,
             collisions=sum(v.collisions for v in self.vehicles.values()),
+            vehicle_contacts=tuple(
+                VehicleContact(
+                    vehicle_a=e.vehicle_a,
+                    vehicle_b=e.vehicle_b,
+                    start_s=e.start_s,
+                    depth_m=e.depth_m,
+                    ongoing=e.ongoing,
+                )
+                for e in self.contacts.episodes[:MAX_CONTACTS_LISTED]
+            ),
+            vehicle_contact_count=len(self.contacts.episodes),
         )
 
     def _sensors(self, vehicle: SimVehicle, key: str, now: int) -> Sensors:
@@ -241,6 +278,7 @@ class SimNode:
         valid = self.faults.any_active(vid, now_s, "encoder_loss") is None
         radius = self.config.range_radius_m
         hits = self.world.range_hits(vehicle.state.x_m, vehicle.state.y_m, radius)
+        radio = self.faults.active(vid, now_s, "neighbour_link")
         return Sensors(
             header=self.stamper.header(key, now),
             tick=self.tick,
@@ -251,6 +289,8 @@ class SimNode:
             range_radius_m=radius,
             encoders_valid=valid,
             battery_fraction=vehicle.battery,
+            neighbour_delay_s=max((f.delay_s for f in radio), default=0.0),
+            neighbour_drop_fraction=max((f.drop_fraction for f in radio), default=0.0),
         )
 
     def _camera_frame(self, now: int) -> CameraFrame:

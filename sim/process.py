@@ -142,6 +142,15 @@ def _run(shell: Shell, node: SimNode, peers: AlivePeers, time_limit_s: float) ->
             answers = _collect_until(shell, node, next_tick)
         latest.update(answers)
         node.advance(latest)
+        for contact in node.new_contacts:
+            _LOG.warning(
+                "t=%.3f s: vehicles %d and %d in contact (overlap %.3f m)",
+                contact.start_s,
+                contact.vehicle_a,
+                contact.vehicle_b,
+                contact.depth_m,
+            )
+        node.new_contacts.clear()
         latest = {} if node.lockstep else latest
     _LOG.info(
         "sim stopped at t=%.2f s, %d ticks (%d late)", node.time_s, node.tick, node.late_ticks

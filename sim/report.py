@@ -96,7 +96,8 @@ class Reporter:
         self.console.print(
             f"[{colour}]{outcome}[/{colour}]: {len(monitor.reached())}/{len(monitor.targets)} "
             f"targets reached in {monitor.sim_time_s:.1f} s of sim time "
-            f"({summary['late_ticks']} late ticks, {summary['collisions']} collisions)"
+            f"({summary['late_ticks']} late ticks, {summary['collisions']} obstacle contacts, "
+            f"{summary['vehicle_contact_count']} vehicle contacts)"
         )
 
 

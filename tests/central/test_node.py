@@ -301,3 +301,54 @@ def test_a_silent_vehicle_loses_its_target(node: CentralNode) -> None:
         node.handle(0.2, state(3, stamp_ns=int(now * 1e9)))
     assert node.vehicles[1].silent and node.targets["T1"].status in ("pending", "bidding")
     assert node.round is not None and 1 not in node.round.asked
+
+
+def rendezvous_bid(vid: int, round_id: int, target: str, length: float) -> Bid:
+    cost = BidCost(target_id=target, reachable=True, path_length_m=length, min_travel_s=length)
+    return Bid(header=header(), vehicle_id=vid, round_id=round_id, available=True, costs=(cost,))
+
+
+def test_a_target_for_named_vehicles_is_asked_of_them_only_whatever_the_mode() -> None:
+    from messages.central import AddTarget
+
+    central = CentralNode(CentralConfig(mode="auction"), KEYS)
+    for vid in (1, 2, 3):
+        central.on_alive(vid, True)
+        central.handle(0.0, state(vid))
+    add = AddTarget(header=header(), target_id="G", x_m=4.0, y_m=1.0, for_vehicles=(3,))
+    ((_, request),) = of_type(central.handle(0.0, add), BidRequest)
+    assert central.round is not None and central.round.asked == {3}
+    out = central.handle(0.1, bid(3, request.round_id, "G", 9.0))  # far, but it is for 3
+    ((key, goto),) = of_type(out, GoTo)
+    assert key == KEYS.command(3) and (goto.x_m, goto.y_m) == (4.0, 1.0)
+    assert central.free_vehicles() == [1, 2]
+
+
+def test_a_rendezvous_sends_each_unit_to_its_own_slot() -> None:
+    import itertools
+    import math
+
+    from central.assignment.slots import slot_spacing_m
+
+    spacing = slot_spacing_m(0.09)
+    central = CentralNode(CentralConfig(mode="closest"), KEYS, slot_spacing_m=spacing)
+    for vid in (1, 2, 3):
+        central.on_alive(vid, True)
+        central.handle(0.0, state(vid))
+    from messages.central import AddTarget
+
+    add = AddTarget(header=header(), target_id="R", x_m=5.0, y_m=5.0, for_vehicles=(1, 2, 3))
+    ((_, request),) = of_type(central.handle(0.0, add), BidRequest)
+    assert central.round is not None and central.round.rendezvous
+    out: list[tuple[str, Any]] = []
+    for vid in (1, 2, 3):
+        out += central.handle(0.1, rendezvous_bid(vid, request.round_id, "R", 6.0 + vid))
+    gotos = [m for _, m in of_type(out, GoTo)]
+    assert sorted(g.vehicle_id for g in gotos) == [1, 2, 3]
+    points = [(g.x_m, g.y_m) for g in gotos]
+    assert min(math.dist(a, b) for a, b in itertools.combinations(points, 2)) >= spacing - 1e-9
+    assert len({g.arrive_at_ns for g in gotos}) == 1  # together, at one time
+    ((_, assignment),) = of_type(out, Assignment)
+    assert {v: (g.x_m, g.y_m) for v, g in ((g.vehicle_id, g) for g in gotos)} == dict(
+        assignment.slots_xy
+    )
