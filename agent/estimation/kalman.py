@@ -16,6 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
+from messages.geometry import wrap_angle
+
 # Below this |omega * dt / 2| the arc's sin(a)/a and its derivative use Taylor series.
 _SMALL_HALF_ANGLE_RAD = 1e-4
 # Process-noise floor added on each state's variance per second of prediction (m^2/s and
@@ -43,12 +45,6 @@ class EstimatorParams:
     camera_std_m: float = 0.01
     initial_position_std_m: float = 0.05
     initial_yaw_std_rad: float = 0.3
-
-
-def _wrap_angle(angle_rad: float) -> float:
-    """Wrap an angle in radians to [-pi, pi)."""
-    wrapped = (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
-    return -math.pi if wrapped >= math.pi else wrapped
 
 
 def _sinc_and_derivative(a: float) -> tuple[float, float]:
@@ -91,7 +87,7 @@ class PoseEstimator:
     def __init__(self, x_m: float, y_m: float, yaw_rad: float, params: EstimatorParams) -> None:
         self._params = params
         self._ekf = ExtendedKalmanFilter(dim_x=3, dim_z=2)
-        self._ekf.x = np.array([[x_m], [y_m], [_wrap_angle(yaw_rad)]])
+        self._ekf.x = np.array([[x_m], [y_m], [wrap_angle(yaw_rad)]])
         self._ekf.P = np.diag(
             [
                 params.initial_position_std_m**2,
@@ -127,7 +123,7 @@ class PoseEstimator:
         ekf.F = jacobian_f
         ekf.Q = q
         ekf.x = ekf.x + delta.reshape(3, 1)
-        ekf.x[2, 0] = _wrap_angle(float(ekf.x[2, 0]))
+        ekf.x[2, 0] = wrap_angle(float(ekf.x[2, 0]))
         ekf.P = jacobian_f @ ekf.P @ jacobian_f.T + q
         ekf.x_prior = ekf.x.copy()
         ekf.P_prior = ekf.P.copy()
@@ -140,7 +136,7 @@ class PoseEstimator:
         ekf = self._ekf
         z = np.array([[x_m], [y_m]])
         ekf.update(z, HJacobian=lambda _x: _H, Hx=lambda x: _H @ x)
-        ekf.x[2, 0] = _wrap_angle(float(ekf.x[2, 0]))
+        ekf.x[2, 0] = wrap_angle(float(ekf.x[2, 0]))
         innovation = np.asarray(ekf.y).reshape(2)
         return float(innovation @ np.asarray(ekf.SI) @ innovation)
 
@@ -148,7 +144,7 @@ class PoseEstimator:
     def pose(self) -> tuple[float, float, float]:
         """Estimated (x_m, y_m, yaw_rad), yaw wrapped to [-pi, pi)."""
         x = self._ekf.x
-        return float(x[0, 0]), float(x[1, 0]), _wrap_angle(float(x[2, 0]))
+        return float(x[0, 0]), float(x[1, 0]), wrap_angle(float(x[2, 0]))
 
     @property
     def covariance(self) -> np.ndarray:

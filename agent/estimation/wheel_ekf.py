@@ -33,7 +33,8 @@ from dataclasses import dataclass
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
-from agent.estimation.kalman import _arc_motion, _wrap_angle
+from agent.estimation.kalman import _arc_motion
+from messages.geometry import wrap_angle
 
 # Process-noise floor added on each pose variance per second of prediction (m^2/s, rad^2/s):
 # keeps the covariance positive definite while the wheels are still.
@@ -195,7 +196,7 @@ class WheelEKF:
         self._params = params
         self._ekf = ExtendedKalmanFilter(dim_x=5, dim_z=2)
         r0 = params.wheel_radius_m
-        self._ekf.x = np.array([[x_m], [y_m], [_wrap_angle(yaw_rad)], [r0], [r0]])
+        self._ekf.x = np.array([[x_m], [y_m], [wrap_angle(yaw_rad)], [r0], [r0]])
         self._ekf.P = np.diag(
             [
                 params.initial_position_std_m**2,
@@ -277,7 +278,7 @@ class WheelEKF:
     def pose(self) -> tuple[float, float, float]:
         """Estimated (x_m, y_m, yaw_rad), yaw wrapped to [-pi, pi)."""
         x = self._ekf.x
-        return float(x[0, 0]), float(x[1, 0]), _wrap_angle(float(x[2, 0]))
+        return float(x[0, 0]), float(x[1, 0]), wrap_angle(float(x[2, 0]))
 
     @property
     def radii_m(self) -> tuple[float, float]:
@@ -331,7 +332,7 @@ class WheelEKF:
         q += np.diag([_Q_FLOOR_PER_S * dt_s] * 3 + [walk_variance] * 2)
         ekf.F = jacobian_f
         ekf.Q = q
-        next_state[2] = _wrap_angle(float(next_state[2]))
+        next_state[2] = wrap_angle(float(next_state[2]))
         ekf.x = next_state.reshape(5, 1)
         ekf.P = jacobian_f @ ekf.P @ jacobian_f.T + q
         ekf.x_prior = ekf.x.copy()
@@ -342,7 +343,7 @@ class WheelEKF:
         ekf = self._ekf
         z = np.array([[fix.x_m], [fix.y_m]])
         ekf.update(z, HJacobian=lambda _x: _H, Hx=lambda x: _H @ x)
-        ekf.x[2, 0] = _wrap_angle(float(ekf.x[2, 0]))
+        ekf.x[2, 0] = wrap_angle(float(ekf.x[2, 0]))
         innovation = np.asarray(ekf.y).reshape(2)
         return float(innovation @ np.asarray(ekf.SI) @ innovation)
 

@@ -25,6 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from messages.geometry import wrap_angle
+
 # Lowest fraction of max speed inside the slow-down radius, so the vehicle does arrive.
 _FLOOR_SPEED_FRACTION = 0.1
 # Forward search window for the projection, in lookaheads beyond the last progress.
@@ -81,12 +83,6 @@ class GuidanceOutput:
     cross_track_m: float
     remaining_m: float
     arrived: bool
-
-
-def _wrap_angle(angle_rad: float) -> float:
-    """Wrap an angle in radians to [-pi, pi)."""
-    wrapped = (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
-    return -math.pi if wrapped >= math.pi else wrapped
 
 
 PathClear = Callable[[np.ndarray], bool]
@@ -230,7 +226,7 @@ class PathTracker:
         p = self._params
         dx_m, dy_m = carrot[0] - x_m, carrot[1] - y_m
         carrot_distance_m = math.hypot(dx_m, dy_m)
-        alpha = _wrap_angle(math.atan2(dy_m, dx_m) - yaw_rad) if carrot_distance_m > 0 else 0.0
+        alpha = wrap_angle(math.atan2(dy_m, dx_m) - yaw_rad) if carrot_distance_m > 0 else 0.0
         if self._turn_in_place(alpha):
             turn = min(max(p.heading_gain * alpha, -p.max_turn_rate_radps), p.max_turn_rate_radps)
             return 0.0, turn
@@ -281,7 +277,7 @@ class PathTracker:
         carrot = self._carrot(x_m, y_m, yaw_rad, s_proj, max(s_ref, s_proj) + p.lookahead_m)
         dx_m, dy_m = carrot[0] - x_m, carrot[1] - y_m
         distance_m = math.hypot(dx_m, dy_m)
-        alpha = _wrap_angle(math.atan2(dy_m, dx_m) - yaw_rad) if distance_m > 0 else 0.0
+        alpha = wrap_angle(math.atan2(dy_m, dx_m) - yaw_rad) if distance_m > 0 else 0.0
         if self._turn_in_place(alpha):
             turn = min(max(p.heading_gain * alpha, -p.max_turn_rate_radps), p.max_turn_rate_radps)
             return GuidanceOutput(0.0, turn, carrot, cross_track_m, remaining_m, False)
@@ -302,7 +298,7 @@ def pursuit_arc(
     behind on the heading line."""
     dx_m, dy_m = carrot[0] - x_m, carrot[1] - y_m
     distance_m = math.hypot(dx_m, dy_m)
-    alpha = _wrap_angle(math.atan2(dy_m, dx_m) - yaw_rad) if distance_m > 0 else 0.0
+    alpha = wrap_angle(math.atan2(dy_m, dx_m) - yaw_rad) if distance_m > 0 else 0.0
     t = np.linspace(0.0, 1.0, samples + 1)
     if abs(math.sin(alpha)) < 1e-6 or abs(alpha) > math.pi / 2:
         return np.column_stack([x_m + t * dx_m, y_m + t * dy_m])  # straight (or a turn in place)

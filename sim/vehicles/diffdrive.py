@@ -18,6 +18,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+from messages.geometry import wrap_angle
+
 # Below this |omega * dt / 2| the arc's sin(a)/a is evaluated by its Taylor series.
 _SMALL_HALF_ANGLE_RAD = 1e-6
 
@@ -49,13 +51,6 @@ class DiffDriveState:
     yaw_rad: float
     wheel_left_radps: float = 0.0
     wheel_right_radps: float = 0.0
-
-
-def _wrap_angle(angle_rad: float) -> float:
-    """Wrap an angle in radians to [-pi, pi)."""
-    wrapped = (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
-    # Rounding can yield exactly +pi for tiny negative inputs; keep the half-open interval.
-    return -math.pi if wrapped >= math.pi else wrapped
 
 
 def wheels_to_body(
@@ -152,7 +147,7 @@ def step(
         state,
         x_m=state.x_m + dx_m,
         y_m=state.y_m + dy_m,
-        yaw_rad=_wrap_angle(state.yaw_rad + turn_rate * dt_s),
+        yaw_rad=wrap_angle(state.yaw_rad + turn_rate * dt_s),
         wheel_left_radps=left_end,
         wheel_right_radps=right_end,
     )

@@ -57,6 +57,8 @@ def test_fault_is_detected_and_every_target_still_reached_once(kind: str, tmp_pa
     extra, level, codes, latency_s, reassigned = CASES[kind]
     code, stdout, summary = _run(tmp_path, kind, extra)
     assert code == 0 and summary["success"], stdout[-2000:]
+    assert summary["vehicle_contact_count"] == 0, summary["vehicle_contacts"]
+    assert summary["collisions"] == 0
     for target in summary["targets"]:
         assert len(target["arrivals_s"]) == 1, target  # reached once, by one unit
         assert target["reach_error_m"] <= 0.2

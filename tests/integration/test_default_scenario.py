@@ -26,6 +26,7 @@ def test_exits_zero_with_every_target_reached(default_run: tuple[int, str, dict]
     assert "success: 3/3 targets reached" in stdout
     assert summary["late_ticks"] == 0
     assert summary["collisions"] == 0
+    assert summary["vehicle_contact_count"] == 0 and summary["vehicle_contacts"] == []
 
 
 def test_each_target_reached_by_the_closest_free_unit(default_run: tuple[int, str, dict]) -> None:

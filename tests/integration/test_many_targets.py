@@ -22,6 +22,7 @@ SCENARIO = ROOT / "sim" / "scenarios" / "many_targets.toml"
 def summary(tmp_path_factory: pytest.TempPathFactory) -> dict:
     code, stdout, summary = run_up(SCENARIO, tmp_path_factory.mktemp("runs"))
     assert code == 0, stdout[-3000:]
+    assert summary["vehicle_contact_count"] == 0, summary["vehicle_contacts"]
     return summary
 
 

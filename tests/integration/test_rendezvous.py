@@ -3,6 +3,9 @@ target together, at the time central fixed."""
 
 from __future__ import annotations
 
+import itertools
+import math
+
 import pytest
 
 from tests.integration.conftest import ROOT, run_up
@@ -23,4 +26,9 @@ def test_three_units_arrive_together_on_time(tmp_path_factory: pytest.TempPathFa
     assert max(arrivals.values()) - min(arrivals.values()) <= 0.2
     for vehicle, arrived in arrivals.items():
         assert abs(arrived - scheduled[vehicle]) <= 0.2
-    assert max(target["arrival_errors_m"].values()) <= 0.2
+    assert max(target["arrival_errors_m"].values()) <= 0.2  # each to its own slot
+    assert summary["vehicle_contact_count"] == 0, summary["vehicle_contacts"]
+    slots = [tuple(xy) for xy in target["slots_xy"].values()]
+    assert len(slots) == 3
+    spacing = 2 * 0.09 + 0.15  # two body radii plus the slot margin (central.assignment.slots)
+    assert min(math.dist(a, b) for a, b in itertools.combinations(slots, 2)) >= spacing - 1e-6

@@ -28,6 +28,7 @@ def test_every_target_is_reached_within_the_radius(run: tuple[BatchRun, RunMonit
         assert target.reach_error_m is not None and target.reach_error_m <= 0.2
     assert monitor.sim_time_s < batch.sim.scenario.success.time_limit_s
     assert batch.sim.truth().collisions == 0
+    assert batch.sim.truth().vehicle_contact_count == 0  # the sim checks every sub-step
 
 
 def test_each_target_goes_to_the_closest_free_unit(run: tuple[BatchRun, RunMonitor]) -> None:
