@@ -39,7 +39,7 @@ from collections import deque
 from dataclasses import dataclass, fields
 from typing import Literal, NamedTuple
 
-from scipy.stats import chi2
+from scipy.special import chdtri  # chi2.isf(p, k) = chdtri(k, p), without scipy.stats
 
 Level = Literal["ok", "degraded", "critical"]
 _RANK: dict[str, int] = {"ok": 0, "degraded": 1, "critical": 2}
@@ -172,7 +172,7 @@ class EstimatorConsistency:
     def __init__(self, params: DiagnosisParams) -> None:
         self._params = params
         n_max, p = params.nis_window_fixes, params.nis_false_alarm_probability
-        self._bounds = [math.inf] + [float(chi2.isf(p, 2 * n)) / n for n in range(1, n_max + 1)]
+        self._bounds = [math.inf] + [float(chdtri(2 * n, p)) / n for n in range(1, n_max + 1)]
         self._window: deque[float] = deque(maxlen=n_max)
         self._mean = 0.0
         self._jump_s: float | None = None
