@@ -36,6 +36,9 @@ class VehicleState(msgspec.Struct, frozen=True, kw_only=True):
     visited_ids: every target this vehicle has reached, in order (append-only), so that a lost
         state message loses nothing.
     last_command_id: the command_id of the last command applied (-1: none): the ack.
+    stuck: collision avoidance has made no progress toward the carrot for
+        `[agent.avoidance] stuck_after_s` (a deadlock: the next tie-break gives way to it).
+    avoiding: the neighbours it is in conflict with now (collision avoidance active).
     """
 
     header: Header
@@ -54,6 +57,8 @@ class VehicleState(msgspec.Struct, frozen=True, kw_only=True):
     distance_travelled_m: float = 0.0
     visited_ids: tuple[str, ...] = ()
     last_command_id: int = -1
+    stuck: bool = False
+    avoiding: tuple[int, ...] = ()
 
 
 class Intent(msgspec.Struct, frozen=True, kw_only=True):

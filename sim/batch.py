@@ -22,7 +22,7 @@ from messages.command import FollowRoute, GoTo, Hold, Land, Release
 from messages.keys import Keys
 from messages.scenario import Scenario
 from messages.sim import Actuation, CameraFrame, Sensors, Truth
-from messages.vehicle import Bid, Health, PathPlan, VehicleState
+from messages.vehicle import Bid, Health, Intent, PathPlan, VehicleState
 from sim.config import sim_config
 from sim.monitor import RunMonitor
 from sim.node import SimNode
@@ -86,6 +86,10 @@ class BatchRun:
                     self.inboxes[message.vehicle_id].append(message)
                 case Actuation():
                     self.actuations[message.vehicle_id] = message
+                case Intent():
+                    for vehicle_id, inbox in self.inboxes.items():
+                        if vehicle_id != message.vehicle_id:
+                            inbox.append(message)
                 case VehicleState():
                     self.monitor.feed(message)
                     self._deliver(self.central.handle(now_s, message))
