@@ -1,6 +1,5 @@
-"""Tests of the quadrotor model (paper eq 9-12): closed forms, signs, ground, RK4 order.
-
-The comparison with an independent implementation (rotorpy) is in test_quadrotor_rotorpy.py.
+"""Tests of the quadrotor model (paper eq 9-12): closed forms, signs, ground, RK4 order, and a
+comparison with an independent implementation (rotorpy's Multirotor, at the end).
 """
 
 from __future__ import annotations
@@ -207,3 +206,177 @@ def test_gyroscopic_term_conserves_angular_momentum() -> None:
     exchange = params.rotor_inertia_kgm2 * abs(omega_r) * math.sin(roll)
     assert roll == pytest.approx(0.05, rel=1e-2) and exchange > 2.5e-4
     assert drift < 2.0 * (params.izz_kgm2 / params.iyy_kgm2) * roll * exchange
+
+
+# --- Against rotorpy ------------------------------------------------------------------------
+#
+# rotorpy's Multirotor is a full rigid body (quaternion attitude, body rates, I w' = tau -
+# w x I w) integrated by scipy's solve_ivp; we set it up with the same mass, inertia, rotor
+# positions (+ configuration, arm l), thrust and drag coefficients, spin directions (its
+# rotor_directions (-1, 1, -1, 1) give U4 of eq 11), motor lag tau and speed limits, its
+# aerodynamics and ground off, DOP853 at rtol 1e-11. rotorpy has no rotor gyroscopic term, so
+# our J_R is 0 here (the gyroscopic term is checked above by angular momentum).
+#
+# Integration tolerance (single-axis cases, where the Euler rates are exactly the body rates):
+# the only non-polynomial input is the motor lag exp(-t / tau). RK4's relative error per
+# sub-step on it is (h / tau)^5 / 120 = 1.1e-8 at h = 2 ms, tau = 30 ms; summed over the
+# 250 sub-steps of 0.5 s that is <= 2.8e-6 of the rotor-speed step, twice that on the
+# torques (they go as W^2) and on the angles and positions, their integrals. DOP853 at rtol
+# 1e-11 adds ~1e-9. Hence each quantity must agree to REL x (its excursion) + ABS.
+REL = 1e-5
+ABS = 1e-9
+rotorpy_multirotor = pytest.importorskip("rotorpy.vehicles.multirotor")
+P_NO_GYRO = replace(P, rotor_inertia_kgm2=0.0)
+# A pure roll (pitch) torque step: W1 = W3 (W2 = W4) raised so that U4 = 0, rotors already at
+# the command, so nothing but U2 (U3) acts and the motion stays about one axis.
+W_SIDE = math.sqrt(WH**2 + 2.0**2)
+PURE_ROLL = (W_SIDE, WH - 2.0, W_SIDE, WH + 2.0)
+PURE_PITCH = (WH - 2.0, W_SIDE, WH + 2.0, W_SIDE)
+
+
+def _rotorpy_vehicle() -> object:
+    arm = P.arm_length_m
+    params = {
+        "mass": P.mass_kg,
+        "Ixx": P.ixx_kgm2,
+        "Iyy": P.iyy_kgm2,
+        "Izz": P.izz_kgm2,
+        "Ixy": 0.0,
+        "Ixz": 0.0,
+        "Iyz": 0.0,
+        "num_rotors": 4,
+        "rotor_pos": {
+            "r1": np.array([arm, 0.0, 0.0]),
+            "r2": np.array([0.0, -arm, 0.0]),
+            "r3": np.array([-arm, 0.0, 0.0]),
+            "r4": np.array([0.0, arm, 0.0]),
+        },
+        "rotor_directions": np.array([-1, 1, -1, 1]),
+        "k_eta": P.thrust_coefficient_ns2,
+        "k_m": P.drag_coefficient_nms2,
+        "tau_m": P.motor_time_constant_s,
+        "rotor_speed_min": P.min_rotor_speed_radps,
+        "rotor_speed_max": P.max_rotor_speed_radps,
+    }
+    integrator = {"method": "DOP853", "rtol": 1e-11, "atol": 1e-12}
+    return rotorpy_multirotor.Multirotor(
+        params, aero=False, enable_ground=False, integrator_kwargs=integrator
+    )
+
+
+def _run_both(
+    command: tuple[float, ...],
+    rotors_radps: tuple[float, ...] = (WH,) * 4,
+    duration_s: float = 0.5,
+    dt_s: float = 0.01,
+) -> dict:
+    """Both models from rest at z = 10 m under one rotor command; per-tick histories."""
+    from scipy.spatial.transform import Rotation
+
+    vehicle = _rotorpy_vehicle()
+    theirs = {
+        "x": np.array([0.0, 0.0, 10.0]),
+        "v": np.zeros(3),
+        "q": np.array([0.0, 0.0, 0.0, 1.0]),
+        "w": np.zeros(3),
+        "wind": np.zeros(3),
+        "rotor_speeds": np.array(rotors_radps),
+    }
+    ours = _hovering(rotor_speeds_radps=rotors_radps)
+    keys = ("pos", "vel", "euler", "rates", "rotors")
+    hist: dict = {f"{side}_{k}": [] for side in ("ours", "theirs") for k in keys}
+    for _ in range(round(duration_s / dt_s)):
+        theirs = vehicle.step(theirs, {"cmd_motor_speeds": np.array(command)}, dt_s)
+        ours = step(ours, P_NO_GYRO, command, dt_s).state
+        yaw, pitch, roll = Rotation.from_quat(theirs["q"]).as_euler("ZYX")
+        for name, value in zip(
+            keys,
+            (theirs["x"], theirs["v"], (roll, pitch, yaw), theirs["w"], theirs["rotor_speeds"]),
+            strict=True,
+        ):
+            hist[f"theirs_{name}"].append(np.array(value, dtype=float))
+        for name, value in zip(
+            keys,
+            (
+                ours.position_m,
+                ours.velocity_mps,
+                ours.attitude_rad,
+                ours.rates_radps,
+                ours.rotor_speeds_radps,
+            ),
+            strict=True,
+        ):
+            hist[f"ours_{name}"].append(np.array(value, dtype=float))
+    return {k: np.array(v) for k, v in hist.items()}
+
+
+def _assert_agree(hist: dict, name: str, start: np.ndarray) -> None:
+    ours, theirs = hist[f"ours_{name}"], hist[f"theirs_{name}"]
+    excursion = np.max(np.abs(theirs - start), axis=0)
+    assert np.all(np.abs(ours - theirs) <= REL * excursion + ABS), name
+
+
+@pytest.mark.parametrize(
+    ("case", "command", "rotors"),
+    [
+        ("hover", (WH,) * 4, (WH,) * 4),
+        ("roll", PURE_ROLL, PURE_ROLL),
+        ("pitch", PURE_PITCH, PURE_PITCH),
+        # From hover through the motor lag: W2, W4 up, W1, W3 down; U2 = U3 = 0 all along.
+        ("yaw", (WH - 10.0, WH + 10.0, WH - 10.0, WH + 10.0), (WH,) * 4),
+    ],
+)
+def test_single_axis_manoeuvres_match_rotorpy(
+    case: str, command: tuple[float, ...], rotors: tuple[float, ...]
+) -> None:
+    hist = _run_both(command, rotors)
+    start = {
+        "pos": np.array([0.0, 0.0, 10.0]),
+        "vel": np.zeros(3),
+        "euler": np.zeros(3),
+        "rates": np.zeros(3),
+        "rotors": np.array(rotors),
+    }
+    for name, value in start.items():
+        # Our rates are Euler-angle rates, rotorpy's body rates: equal for one-axis motion.
+        _assert_agree(hist, name, value)
+    moved = float(np.max(np.abs(hist["theirs_euler"])))
+    assert (moved > 0.1) is (case != "hover")
+
+
+def test_roll_and_pitch_together_match_rotorpy_within_the_small_angle_bound() -> None:
+    # W = (WH - a, WH - a, WH + a, WH + a) from hover through the lag: U2 = U3, U4 = 0.
+    a = 1.5
+    dt_s = 0.01
+    hist = _run_both((WH - a, WH - a, WH + a, WH + a), dt_s=dt_s)
+    # Same torques, r = 0 in both: our (roll', pitch') are rotorpy's body rates (p, q) exactly.
+    ours_rates, theirs_rates = hist["ours_rates"], hist["theirs_rates"]
+    assert np.all(np.abs(ours_rates - theirs_rates) <= REL * np.max(np.abs(theirs_rates)) + ABS)
+    # The angles differ by the integral of (W^-1(eta) - I) w with r = 0:
+    #   roll' - p = s_phi t_theta q, pitch' - q = (c_phi - 1) q, yaw' = s_phi q / c_theta,
+    # so with A the largest roll or pitch so far and Q(t) = int |q| dt:
+    #   |d_roll| <= sin A tan A Q, |d_pitch| <= (1 - cos A) Q, |d_yaw| <= tan A Q.
+    angles = np.maximum(np.abs(hist["ours_euler"][:, :2]), np.abs(hist["theirs_euler"][:, :2]))
+    big_a = np.maximum.accumulate(np.max(angles, axis=1))
+    # |q| rises monotonically here, so the right Riemann sum over ticks bounds its integral.
+    q_int = np.cumsum(np.abs(theirs_rates[:, 1])) * dt_s
+    bound = np.stack(
+        [np.sin(big_a) * np.tan(big_a) * q_int, (1 - np.cos(big_a)) * q_int, np.tan(big_a) * q_int],
+        axis=1,
+    )
+    euler_gap = np.abs(hist["ours_euler"] - hist["theirs_euler"])
+    assert np.all(euler_gap <= bound + REL * np.max(angles) + ABS)
+    # The thrust direction R e3 moves by at most |d_roll| + |d_pitch| + sqrt(2) sin A |d_yaw|
+    # (yaw only turns its horizontal part, of norm <= sqrt(2) sin A), so the accelerations
+    # differ by at most U1_max / m times that; integrated twice (right sums of a rising bound).
+    u1_max = rotor_wrench(P, np.full(4, WH + a), ONES)[0]
+    tilt_gap = bound[:, 0] + bound[:, 1] + math.sqrt(2) * np.sin(big_a) * bound[:, 2]
+    vel_bound = np.cumsum(u1_max / P.mass_kg * tilt_gap) * dt_s
+    pos_bound = np.cumsum(vel_bound) * dt_s
+    pos_gap = np.linalg.norm(hist["ours_pos"] - hist["theirs_pos"], axis=1)
+    vel_gap = np.linalg.norm(hist["ours_vel"] - hist["theirs_vel"], axis=1)
+    assert np.all(pos_gap <= pos_bound + 1e-6) and np.all(vel_gap <= vel_bound + 1e-6)
+    # Not vacuous: the bounds are a fraction of the motion itself.
+    assert bound[-1, 0] < 0.1 * angles[-1, 0] and pos_bound[-1] < 0.5 * abs(
+        hist["theirs_pos"][-1, 0]
+    )
