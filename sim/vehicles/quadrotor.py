@@ -205,6 +205,7 @@ class StepResult:
         the step, m/s^2: what an ideal accelerometer reads; (0, 0, +g) when resting level.
     body_rates_radps: (p, q, r) body angular rates at the end of the step, rad/s (a gyro).
     rotor_power_w: aerodynamic shaft power sum_i d s_i W_i^3 at the end of the step, W.
+    substeps: RK4 sub-steps the step used.
     """
 
     state: QuadrotorState

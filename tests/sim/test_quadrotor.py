@@ -1,5 +1,9 @@
 """Tests of the quadrotor model (paper eq 9-12): closed forms, signs, ground, RK4 order, and a
 comparison with an independent implementation (rotorpy's Multirotor, at the end).
+
+rotorpy is an optional oracle: its install pulls pandas, gymnasium and cvxopt (~95 MB), so it
+is not in the dev extra; `pip install --no-deps rotorpy` is enough here (its Multirotor needs
+only numpy and scipy). Without it the rotorpy comparisons are skipped, the rest still runs.
 """
 
 from __future__ import annotations
@@ -164,6 +168,33 @@ def test_falling_touchdown_speed_matches_energy() -> None:
     assert result.crashed and result.state.on_ground
 
 
+def test_steady_wind_drags_towards_the_wind_speed() -> None:
+    # Level hover (thrust = weight) in a 3 m/s east wind with linear drag c: m v' = -c (v - w),
+    # so v_x(t) = w (1 - e^{-c t / m}); a linear ODE RK4 follows to ~(h c / m)^4, far below 1e-6.
+    params = replace(P, linear_drag_coefficient_nspm=0.2)
+    state = _hovering()
+    for _ in range(100):
+        state = step(state, params, (WH,) * 4, 0.01, wind_mps=(3.0, 0.0, 0.0)).state
+    expected = 3.0 * (1.0 - math.exp(-0.2 * 1.0 / P.mass_kg))
+    assert state.velocity_mps[0] == pytest.approx(expected, abs=1e-6)
+    assert state.position_m[2] == pytest.approx(10.0, abs=1e-9)
+
+
+def test_dead_left_rotor_rolls_negative_with_the_closed_form_acceleration() -> None:
+    # Rotor 4 (left) dead, thrust and drag torque: U2 = -l b W_h^2, U1 = 3 b W_h^2, U4 = -d W_h^2.
+    start = _hovering()
+    dt_s = 1e-3
+    result = step(start, P, (WH,) * 4, dt_s, rotor_thrust_scale=(1.0, 1.0, 1.0, 0.0))
+    roll_accel = -P.arm_length_m * P.thrust_coefficient_ns2 * WH**2 / P.ixx_kgm2
+    # Constant torque over 1 ms (rotors held at W_h by the command): roll' = accel x dt.
+    assert result.state.rates_radps[0] == pytest.approx(roll_accel * dt_s, rel=1e-9)
+    assert result.specific_force_body_mps2[2] == pytest.approx(0.75 * 9.81, rel=1e-12)
+    yaw_accel = -P.drag_coefficient_nms2 * WH**2 / P.izz_kgm2
+    assert result.state.rates_radps[2] == pytest.approx(yaw_accel * dt_s, rel=1e-6)
+    # Pitch only through the cross term roll' yaw' (Izz - Ixx) / Iyy: O(dt^3), ~4e-8 rad/s.
+    assert abs(result.state.rates_radps[1]) < 1e-6
+
+
 def test_rk4_is_fourth_order() -> None:
     # A 3-axis manoeuvre with the gyroscopic and cross-inertia terms active.
     start = _hovering(rates_radps=(0.5, -0.3, 0.2), velocity_mps=(1.0, 0.0, 0.0))
@@ -225,7 +256,6 @@ def test_gyroscopic_term_conserves_angular_momentum() -> None:
 # 1e-11 adds ~1e-9. Hence each quantity must agree to REL x (its excursion) + ABS.
 REL = 1e-5
 ABS = 1e-9
-rotorpy_multirotor = pytest.importorskip("rotorpy.vehicles.multirotor")
 P_NO_GYRO = replace(P, rotor_inertia_kgm2=0.0)
 # A pure roll (pitch) torque step: W1 = W3 (W2 = W4) raised so that U4 = 0, rotors already at
 # the command, so nothing but U2 (U3) acts and the motion stays about one axis.
@@ -235,6 +265,8 @@ PURE_PITCH = (WH - 2.0, W_SIDE, WH + 2.0, W_SIDE)
 
 
 def _rotorpy_vehicle() -> object:
+    # Only these tests need rotorpy (not in the dev extra: see the module docstring).
+    rotorpy_multirotor = pytest.importorskip("rotorpy.vehicles.multirotor")
     arm = P.arm_length_m
     params = {
         "mass": P.mass_kg,
