@@ -17,6 +17,9 @@ $(STAMP_RUN): pyproject.toml | $(BIN)/python
 
 $(STAMP_DEV): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	# rotorpy, the quadrotor oracle of tests/sim/test_quadrotor.py: its Multirotor needs only
+	# numpy and scipy, so it comes without its own dependencies (pandas, gymnasium, cvxopt)
+	$(BIN)/python -m pip install --quiet --no-deps 'rotorpy==3.0.0'
 	touch $@ $(STAMP_RUN)
 
 demo: $(STAMP_RUN)

@@ -1,9 +1,10 @@
 """Tests of the quadrotor model (paper eq 9-12): closed forms, signs, ground, RK4 order, and a
 comparison with an independent implementation (rotorpy's Multirotor, at the end).
 
-rotorpy is an optional oracle: its install pulls pandas, gymnasium and cvxopt (~95 MB), so it
-is not in the dev extra; `pip install --no-deps rotorpy` is enough here (its Multirotor needs
-only numpy and scipy). Without it the rotorpy comparisons are skipped, the rest still runs.
+rotorpy's install pulls pandas, gymnasium and cvxopt (~95 MB) that its Multirotor does not
+need, so it is not in the dev extra: `make test` installs it with `pip install --no-deps
+rotorpy` (its Multirotor needs only numpy and scipy). Run by hand without it, the rotorpy
+comparisons are skipped with that reason; the rest still runs.
 """
 
 from __future__ import annotations
