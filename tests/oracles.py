@@ -10,7 +10,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from agent.node import build_grid
+from agent.pipeline.plan import build_grid
 from messages.scenario import Scenario
 
 SQRT2 = math.sqrt(2.0)

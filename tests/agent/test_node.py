@@ -149,7 +149,7 @@ def test_the_replan_is_incremental_and_optimal_on_the_new_map() -> None:
     assert loop.agent.replans == 1
     grid = loop.agent.grid
     np.testing.assert_array_equal(replanner.blocked, grid.inflated)
-    start = grid.spec.world_to_cell(*loop.agent._position())
+    start = grid.spec.world_to_cell(*loop.agent.estimation.position_xy)
     repaired = replanner.plan(start)
     expected = dijkstra_lengths(grid.inflated, start)[grid.spec.world_to_cell(5.0, 1.5)]
     assert repaired.length_cells == pytest.approx(expected, rel=1e-9)

@@ -1,0 +1,6 @@
+"""One vehicle's tick as stages, each a module with typed inputs and outputs and no transport:
+
+    estimate -> map and plan -> track (carrot) -> avoid -> control -> diagnose
+
+agent/node.py calls them in this order; agent/mission.py holds the modes they move between.
+"""

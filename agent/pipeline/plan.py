@@ -1,0 +1,135 @@
+"""Map and plan stage: the agent's occupancy grid, its paths, and their repair.
+
+The prior map is the scenario's known obstacles inflated by the body radius plus a margin.
+Range hits add obstacles as they are seen; when one lands on the path being followed, the
+path is planned again from the vehicle, by an incremental replanner that repairs its search
+tree toward the task's goal instead of searching afresh (paper II.B's brute-force
+replanning, made incremental).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from agent.planning.astar import WorldPath, plan_path
+from agent.planning.grid import OccupancyGrid, scenario_grid
+from agent.planning.incremental import IncrementalPlanner
+from messages.scenario import Scenario
+
+
+def build_grid(scenario: Scenario, inflation_radius_m: float) -> OccupancyGrid:
+    """The agent's prior map: the scenario's known obstacles, inflated."""
+    return scenario_grid(scenario.map, inflation_radius_m)
+
+
+@dataclass(frozen=True)
+class MapInput:
+    """One reading's news for the map: the vehicle's position (m, world frame), its range
+    hits (world-frame points, m), the path it follows ((N, 2), m), and the task's goal when
+    a blocked path is to be replanned (None: not following a task's path)."""
+
+    position_xy: tuple[float, float]
+    range_hits_xy: tuple[tuple[float, float], ...]
+    path_xy: np.ndarray
+    replan_goal_xy: tuple[float, float] | None
+
+
+@dataclass(frozen=True)
+class MapOutput:
+    """replanned: the new path when a hit blocked the old one (None: nothing to replan)."""
+
+    replanned: WorldPath | None = None
+
+
+class MapAndPlan:
+    """The grid, the replanner of the current task, and how often a path was replanned."""
+
+    def __init__(self, scenario: Scenario, inflation_m: float) -> None:
+        self.inflation_m = inflation_m
+        self.grid = build_grid(scenario, inflation_m)
+        self.replanner: IncrementalPlanner | None = None
+        self.replans = 0
+
+    def plan(self, start_xy: tuple[float, float], goal_xy: tuple[float, float]) -> WorldPath:
+        """A fresh shortest path on the current map."""
+        return plan_path(self.grid, start_xy, goal_xy)
+
+    def start_replanner(self, goal_xy: tuple[float, float] | None) -> None:
+        """A replanner toward a task's goal (None: no task path to repair, no replanner)."""
+        self.replanner = (
+            None
+            if goal_xy is None
+            else IncrementalPlanner(self.grid.inflated, self.grid.spec.world_to_cell(*goal_xy))
+        )
+
+    def warm_up(self, xy: tuple[float, float]) -> None:
+        """Run every compiled planner once (numba compiles on first use, or loads its cache)."""
+        plan_path(self.grid, xy, xy)
+        IncrementalPlanner(np.zeros((3, 3), dtype=bool), (2, 2)).plan((0, 0))
+
+    def update(self, inp: MapInput) -> MapOutput:
+        """Add the range hits to the map; replan when one blocks the path ahead."""
+        if not inp.range_hits_xy:
+            return MapOutput()
+        changed = self.grid.add_obstacle_points(inp.range_hits_xy, self.inflation_m)
+        if not changed.size:
+            return MapOutput()
+        if self.replanner is not None:
+            self.replanner.add_obstacles([(int(r), int(c)) for r, c in changed])
+        here = inp.position_xy
+        goal = inp.replan_goal_xy
+        if goal is None or not path_blocked(self.grid, inp.path_xy, here, self.inflation_m):
+            return MapOutput()
+        self.replans += 1
+        search = None
+        if self.replanner is not None:
+            replanner = self.replanner
+            search = lambda start, _goal: replanner.plan(start)  # noqa: E731 - goal is fixed
+        return MapOutput(replanned=plan_path(self.grid, here, goal, search=search))
+
+    def is_clear(self, points_xy: np.ndarray) -> bool:
+        """The tracker's map check: see path_clear."""
+        return path_clear(self.grid, points_xy)
+
+
+def path_blocked(
+    grid: OccupancyGrid,
+    points_xy: np.ndarray,
+    position_xy: tuple[float, float],
+    inflation_m: float,
+) -> bool:
+    """True when an inflated cell lies on the polyline (N, 2), metres, sampled every half
+    cell, farther than inflation_m from the vehicle at position_xy (the start may sit in the
+    margin: only cells ahead of the vehicle count)."""
+    spec = grid.spec
+    for (x0, y0), (x1, y1) in zip(points_xy[:-1], points_xy[1:], strict=True):
+        samples = max(2, int(math.hypot(x1 - x0, y1 - y0) / (spec.cell_m / 2)) + 1)
+        for t in np.linspace(0.0, 1.0, samples):
+            row, col = spec.world_to_cell(x0 + t * (x1 - x0), y0 + t * (y1 - y0))
+            if spec.in_bounds(row, col) and grid.inflated[row, col]:
+                away_m = math.hypot(
+                    x0 + t * (x1 - x0) - position_xy[0], y0 + t * (y1 - y0) - position_xy[1]
+                )
+                if away_m > inflation_m:
+                    return True
+    return False
+
+
+def path_clear(grid: OccupancyGrid, points_xy: np.ndarray) -> bool:
+    """True when no inflated cell lies on the polyline (N, 2), metres, sampled every half
+    cell, beyond the cell of its first point (the vehicle's own)."""
+    spec = grid.spec
+    steps = np.hypot(*np.diff(points_xy, axis=0).T)
+    per_segment = np.maximum(2, np.ceil(steps / (spec.cell_m / 2)).astype(int) + 1)
+    t = np.concatenate([np.linspace(0.0, 1.0, n) for n in per_segment])
+    start = np.repeat(points_xy[:-1], per_segment, axis=0)
+    end = np.repeat(points_xy[1:], per_segment, axis=0)
+    sampled = start + t[:, None] * (end - start)
+    cols = np.floor((sampled[:, 0] - spec.origin_x_m) / spec.cell_m).astype(int)
+    rows = np.floor((sampled[:, 1] - spec.origin_y_m) / spec.cell_m).astype(int)
+    away = (rows != rows[0]) | (cols != cols[0])
+    inside = (rows >= 0) & (rows < spec.rows) & (cols >= 0) & (cols < spec.cols)
+    return not bool(np.any(grid.inflated[rows[away & inside], cols[away & inside]]))

@@ -1,0 +1,174 @@
+"""What the agent publishes: its actuation and bids, and reports about itself (state, health,
+path), each under a header with a sequence number per key; state and health on a change,
+else periodically."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from agent.estimation.wheel_ekf import WheelEKF
+from agent.guidance.pure_pursuit import GuidanceOutput
+from agent.health.diagnosis import Diagnosis
+from agent.mission import Mission
+from messages.header import Header, Stamper
+from messages.keys import Keys
+from messages.sim import Actuation
+from messages.vehicle import (
+    Bid,
+    BidCost,
+    Health,
+    HealthLevel,
+    Mode,
+    PathPlan,
+    VehicleState,
+)
+
+NS = 1_000_000_000
+HEALTH_PERIOD_NS = NS  # Health at 1 Hz, and at once on every change
+
+
+@dataclass(frozen=True)
+class Before:
+    """What a step started from: a change of any of these is reported at once."""
+
+    mode: Mode
+    visited: int
+    health: tuple[str, tuple[str, ...]]
+
+
+class Outbox:
+    """One agent's outgoing messages: their headers, and when the reports are due."""
+
+    def __init__(self, vehicle_id: int, keys: Keys, state_rate_hz: float) -> None:
+        self.vehicle_id, self.keys = vehicle_id, keys
+        self.stamper = Stamper(f"agent/{vehicle_id}")
+        self.last_health_ns = self.last_state_ns = -(10**18)
+        self.state_period_ns = int(NS / state_rate_hz)
+        self.new_path = False  # a path to publish with the next reports
+
+    def actuation(
+        self, stamp_ns: int, tick: int, duty_left: float, duty_right: float
+    ) -> tuple[str, Actuation]:
+        key = self.keys.actuation(self.vehicle_id)
+        return key, Actuation(
+            header=self.stamper.header(key, stamp_ns),
+            tick=tick,
+            vehicle_id=self.vehicle_id,
+            duty_left=duty_left,
+            duty_right=duty_right,
+        )
+
+    def bid(
+        self, stamp_ns: int, round_id: int, available: bool, costs: tuple[BidCost, ...]
+    ) -> tuple[str, Bid]:
+        key = self.keys.bid(self.vehicle_id)
+        return key, Bid(
+            header=self.stamper.header(key, stamp_ns),
+            vehicle_id=self.vehicle_id,
+            round_id=round_id,
+            available=available,
+            costs=costs,
+        )
+
+    def reports(
+        self,
+        stamp_ns: int | None,
+        before: Before,
+        *,
+        health: Diagnosis,
+        mission: Mission,
+        estimator: WheelEKF,
+        distance_travelled_m: float,
+        guidance: GuidanceOutput | None,
+        path_xy: np.ndarray,
+    ) -> list[tuple[str, Any]]:
+        """Health (on a change, else at 1 Hz), a new path, the state (on a change of mode or
+        of the stops visited, else at state_rate_hz); none before the first reading, but
+        the path."""
+        out: list[tuple[str, Any]] = []
+        vid, stamp = self.vehicle_id, stamp_ns
+        if stamp is not None and (
+            (health.level, health.codes) != before.health
+            or stamp - self.last_health_ns >= HEALTH_PERIOD_NS
+        ):
+            self.last_health_ns = stamp
+            key = self.keys.health(vid)
+            out.append((key, health_report(self.stamper.header(key, stamp), vid, health)))
+        if self.new_path:
+            self.new_path = False
+            key = self.keys.path(vid)
+            header = self.stamper.header(key, stamp or 0)
+            out.append((key, path_plan(header, vid, mission.task_id, path_xy)))
+        if stamp is not None and (
+            mission.mode != before.mode
+            or len(mission.visited) != before.visited
+            or stamp - self.last_state_ns >= self.state_period_ns
+        ):
+            self.last_state_ns = stamp
+            key = self.keys.state(vid)
+            header = self.stamper.header(key, stamp)
+            pose, covariance = estimator.pose, estimator.covariance
+            state = vehicle_state(
+                header, vid, pose, covariance, guidance, mission, distance_travelled_m
+            )
+            out.append((key, state))
+        return out
+
+
+def vehicle_state(
+    header: Header,
+    vehicle_id: int,
+    pose: tuple[float, float, float],
+    covariance: np.ndarray,
+    guidance: GuidanceOutput | None,
+    mission: Mission,
+    distance_travelled_m: float,
+) -> VehicleState:
+    """The state report: the pose (world frame) and the sqrt of the largest eigenvalue of its
+    3x3 covariance's position block, the newest guidance while going (else standing at the
+    pose), and the mission."""
+    x, y, yaw = pose
+    position_std = float(math.sqrt(max(np.linalg.eigvalsh(covariance[:2, :2]))))
+    guidance = guidance if mission.mode == Mode.GOING else None
+    carrot = guidance.carrot_xy if guidance is not None else (x, y)
+    return VehicleState(
+        header=header,
+        vehicle_id=vehicle_id,
+        x_m=x,
+        y_m=y,
+        yaw_rad=yaw,
+        speed_mps=guidance.speed_mps if guidance else 0.0,
+        turn_rate_radps=guidance.turn_rate_radps if guidance else 0.0,
+        position_std_m=position_std,
+        carrot_x_m=carrot[0],
+        carrot_y_m=carrot[1],
+        mode=mission.mode,
+        task_id=mission.task_id,
+        path_remaining_m=guidance.remaining_m if guidance else 0.0,
+        distance_travelled_m=distance_travelled_m,
+        visited_ids=tuple(mission.visited),
+        last_command_id=mission.last_command_id,
+    )
+
+
+def health_report(header: Header, vehicle_id: int, health: Diagnosis) -> Health:
+    return Health(
+        header=header,
+        vehicle_id=vehicle_id,
+        level=HealthLevel(health.level),
+        fault_codes=health.codes,
+        detail=health.detail,
+    )
+
+
+def path_plan(header: Header, vehicle_id: int, task_id: str, path_xy: np.ndarray) -> PathPlan:
+    return PathPlan(
+        header=header,
+        vehicle_id=vehicle_id,
+        task_id=task_id,
+        points_xy=tuple((float(x), float(y)) for x, y in path_xy),
+    )
