@@ -21,8 +21,8 @@ FREE_MODES = (Mode.IDLE, Mode.ARRIVED)
 BIDDING_MODES = (Mode.IDLE, Mode.ARRIVED, Mode.GOING, Mode.BLOCKED)
 REUSE_BID_PATH_M = 0.05  # a bid's path is reused by the GoTo if the vehicle moved less than this
 
-Planner = Callable[[tuple[float, float]], WorldPath]
-"""plan(goal_xy) -> the path from the vehicle to goal_xy (metres, world frame)."""
+Planner = Callable[[tuple[float, float], tuple[float, float]], WorldPath]
+"""plan(start_xy, goal_xy) -> a path between them on the vehicle's map (metres, world frame)."""
 
 
 def min_travel_s(path: WorldPath, yaw_rad: float, pursuit: PursuitParams) -> float:
@@ -49,7 +49,7 @@ class Bidder:
         if mode in BIDDING_MODES:
             here = (pose[0], pose[1])
             for target in request.targets:
-                path = plan((target.x_m, target.y_m))
+                path = plan(here, (target.x_m, target.y_m))
                 self._paths[target.target_id] = (here, path)
                 ok = path.status is PlanStatus.OK
                 costs.append(

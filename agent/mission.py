@@ -138,3 +138,23 @@ class Mission:
         if self.route and central_lost:
             return self.on(Event.STOP_REACHED_CENTRAL_LOST)
         return self.on(Event.STOP_REACHED if self.route else Event.ARRIVED)
+
+
+@dataclass
+class CentralWatch:
+    """Central's presence, for the failsafe: lost_ns is when its token went (sim ns, None
+    while it is up); it counts as lost once gone for longer than timeout_s."""
+
+    timeout_s: float
+    lost_ns: int | None = None
+
+    def set_alive(self, alive: bool, now_ns: int) -> None:
+        if alive:
+            self.lost_ns = None
+        elif self.lost_ns is None:
+            self.lost_ns = now_ns
+
+    def lost(self, now_ns: int | None) -> bool:
+        if self.lost_ns is None or now_ns is None:
+            return False
+        return (now_ns - self.lost_ns) / NS > self.timeout_s

@@ -1,8 +1,7 @@
 """The onboard agent: one vehicle's tick as a pipeline of stages (agent/pipeline/),
+estimate -> map and plan -> track (carrot) -> avoid -> control -> diagnose, around a mission
+(agent/mission.py) whose modes the commands and the tick's findings move.
 
-    estimate -> map and plan -> track (carrot) -> avoid -> control -> diagnose
-
-around a mission (agent/mission.py) whose modes the commands and the tick's findings move.
 `AgentNode.step(inbox) -> outbox` takes the messages that arrived since the last step and
 returns (key, message) pairs to publish. Time is the sim/vehicle time carried by Sensors. No
 Zenoh here: the process shell (agent/process.py), a batch simulator or a test drives it.
@@ -10,16 +9,16 @@ Zenoh here: the process shell (agent/process.py), a batch simulator or a test dr
 
 from __future__ import annotations
 
+from operator import attrgetter
 from typing import Any
 
 from agent.bidding import Bidder
 from agent.config import AgentConfig
-from agent.estimation.wheel_ekf import WheelEKFParams
-from agent.mission import Command, Effect, Event, Mission
+from agent.mission import CentralWatch, Command, Effect, Event, Mission
 from agent.pipeline.avoid import AvoidInput, avoid
 from agent.pipeline.control import Control, ControlInput
 from agent.pipeline.diagnose import DiagnoseInput, SelfDiagnosis
-from agent.pipeline.estimate import Estimate, EstimateInput, Estimation, Fix
+from agent.pipeline.estimate import Estimate, EstimateInput, Estimation, ekf_params, own_fixes
 from agent.pipeline.plan import MapAndPlan, MapInput
 from agent.pipeline.track import Tracking, TrackInput
 from agent.planning.astar import PlanStatus, WorldPath
@@ -34,41 +33,27 @@ from messages.vehicle import Bid, Mode
 NS = 1_000_000_000
 
 
-def _view(stage: str, name: str) -> Any:
-    """A read-only attribute of the node that one of its stages keeps."""
-    return property(lambda node: getattr(getattr(node, stage), name))
-
-
 class AgentNode:
     """One vehicle's agent: the stages' state, the mission, and what is due to publish."""
 
-    # what the shell, the batch run and the tests read, where it lives
-    mode = _view("mission", "mode")
-    task_id = _view("mission", "task_id")
-    goal_xy = _view("mission", "goal_xy")
-    visited = _view("mission", "visited")
-    last_command_id = _view("mission", "last_command_id")
-    estimator = _view("estimation", "ekf")
-    relocalisations = _view("estimation", "relocalisations")
-    distance_travelled_m = _view("estimation", "distance_travelled_m")
-    last_stamp_ns = _view("estimation", "last_stamp_ns")
-    health = _view("diagnosis", "health")
-    grid = _view("planning", "grid")
-    inflation_m = _view("planning", "inflation_m")
-    replanner = _view("planning", "replanner")
-    replans = _view("planning", "replans")
-    path_xy = _view("tracking", "path_xy")
-    guidance = _view("tracking", "last")
+    # what the shell, the batch run and the tests read, read-only, from where it lives
+    mode = property(attrgetter("mission.mode"))
+    task_id = property(attrgetter("mission.task_id"))
+    goal_xy = property(attrgetter("mission.goal_xy"))
+    visited = property(attrgetter("mission.visited"))
+    estimator = property(attrgetter("estimation.ekf"))
+    relocalisations = property(attrgetter("estimation.relocalisations"))
+    health = property(attrgetter("diagnosis.health"))
+    grid = property(attrgetter("planning.grid"))
+    inflation_m = property(attrgetter("planning.inflation_m"))
+    replanner = property(attrgetter("planning.replanner"))
+    replans = property(attrgetter("planning.replans"))
+    path_xy = property(attrgetter("tracking.path_xy"))
 
     def __init__(self, vehicle_id: int, scenario: Scenario, config: AgentConfig, keys: Keys):
         self.vehicle_id, self.scenario, self.config, self.keys = vehicle_id, scenario, config, keys
         start, vp = find_vehicle(scenario, vehicle_id), scenario.vehicle
-        params = WheelEKFParams(
-            wheel_radius_m=vp.wheel_radius_m,
-            axle_length_m=vp.axle_length_m,
-            wheel_speed_std_radps=config.wheel_speed_std_radps,
-            camera_std_m=config.camera_std_m,
-        )
+        params = ekf_params(vp, config.wheel_speed_std_radps, config.camera_std_m)
         self.estimation = Estimation((start.x_m, start.y_m, start.yaw_rad), params)
         self.planning = MapAndPlan(scenario, vp.body_radius_m + config.inflation_margin_m)
         self.tracking = Tracking(config.pursuit)
@@ -77,21 +62,20 @@ class AgentNode:
         self.mission = Mission()
         self.bidder = Bidder(config.pursuit)
         self.outbox = Outbox(vehicle_id, keys, config.state_rate_hz)
-        self.central_lost_ns: int | None = None  # when central's token went (sim time)
+        self.central = CentralWatch(config.central_timeout_s)
 
     # -- the step --------------------------------------------------------------------------
     def step(self, inbox: list[Any]) -> list[tuple[str, Any]]:
         """Handle everything that arrived; on Sensors, run the tick's stages and actuate."""
         out: list[tuple[str, Any]] = []
-        health = self.diagnosis.health
-        before = Before(self.mission.mode, len(self.mission.visited), (health.level, health.codes))
+        before = Before.of(self.mission, self.diagnosis.health)
         sensors: list[Sensors] = []
         for message in inbox:
             match message:
                 case Sensors() if message.vehicle_id == self.vehicle_id:
                     sensors.append(message)
                 case CameraFrame():
-                    self.estimation.add_fixes(self._own_fixes(message))
+                    self.estimation.add_fixes(own_fixes(message, self.vehicle_id))
                 case GoTo() | Hold() | Land() | FollowRoute() | Release() if (
                     message.vehicle_id == self.vehicle_id
                 ):
@@ -102,31 +86,16 @@ class AgentNode:
         if sensors:
             out.append(self._tick(sensors[-1], estimates[-1]))
         return out + self.outbox.reports(
-            self.estimation.last_stamp_ns,
-            before,
-            health=self.diagnosis.health,
-            mission=self.mission,
-            estimator=self.estimation.ekf,
-            distance_travelled_m=self.estimation.distance_travelled_m,
-            guidance=self.tracking.last,
-            path_xy=self.tracking.path_xy,
+            before, self.mission, self.estimation, self.tracking, self.diagnosis.health
         )
 
     def _estimate_and_map(self, reading: Sensors) -> Estimate:
         """Stages 1-2, for every reading: estimate, then map its range hits (and replan)."""
-        wheels_radps = (reading.wheel_left_radps, reading.wheel_right_radps)
-        estimate = self.estimation.step(
-            EstimateInput(reading.header.stamp_ns, wheels_radps, reading.encoders_valid)
-        )
+        estimate = self.estimation.step(EstimateInput.of(reading))
         following = self.mission.mode == Mode.GOING and self.tracking.tracker is not None
-        mapped = self.planning.update(
-            MapInput(
-                position_xy=(estimate.x_m, estimate.y_m),
-                range_hits_xy=reading.range_hits_xy,
-                path_xy=self.tracking.path_xy,
-                replan_goal_xy=self.mission.goal_xy if following else None,
-            )
-        )
+        goal_xy, hits_xy = self.mission.goal_xy if following else None, reading.range_hits_xy
+        here_xy = (estimate.x_m, estimate.y_m)
+        mapped = self.planning.update(MapInput(here_xy, hits_xy, self.tracking.path_xy, goal_xy))
         if mapped.replanned is not None:
             self._follow(mapped.replanned)
         return estimate
@@ -196,12 +165,10 @@ class AgentNode:
                 self.planning.replanner = None
 
     def _start_leg(self, path: WorldPath | None) -> None:
-        """Head for the route's first stop (with `path` when one is already planned)."""
-        goal = self.mission.goal_xy
-        assert goal is not None  # the mission set it when the leg started
-        here = self.estimation.position_xy
-        self._follow(path if path is not None else self.planning.plan(here, goal))
-        self.planning.start_replanner(goal if self.mission.mode == Mode.GOING else None)
+        """Head for the route's first stop (on `path` when one is already planned)."""
+        here, goal = self.estimation.position_xy, self.mission.goal_xy
+        assert goal is not None  # the mission set it as the leg started
+        self._follow(self.planning.plan_leg(here, goal, path))
 
     def _follow(self, path: WorldPath) -> None:
         event = Event.PATH_OK if path.status is PlanStatus.OK else Event.PATH_BLOCKED
@@ -209,42 +176,23 @@ class AgentNode:
 
     def set_central_alive(self, alive: bool) -> None:
         """Central's presence (its liveliness token): the failsafe counts from its loss."""
-        if alive:
-            self.central_lost_ns = None
-        elif self.central_lost_ns is None:
-            self.central_lost_ns = self.estimation.last_stamp_ns or 0
+        self.central.set_alive(alive, self.estimation.last_stamp_ns or 0)
 
     def central_lost(self) -> bool:
         """Central has been gone for longer than central_timeout_s (sim time)."""
-        stamp = self.estimation.last_stamp_ns
-        if self.central_lost_ns is None or stamp is None:
-            return False
-        return (stamp - self.central_lost_ns) / NS > self.config.central_timeout_s
+        return self.central.lost(self.estimation.last_stamp_ns)
 
-    # -- the rest of what goes out -------------------------------------------------------
     def _bid(self, request: BidRequest) -> tuple[str, Bid]:
-        here = self.estimation.position_xy
-        available, costs = self.bidder.costs(
-            request, self.mission.mode, self.estimator.pose, lambda g: self.planning.plan(here, g)
-        )
+        pose, mode = self.estimator.pose, self.mission.mode
+        available, costs = self.bidder.costs(request, mode, pose, self.planning.plan)
         stamp_ns = self.estimation.last_stamp_ns or 0
         return self.outbox.bid(stamp_ns, request.round_id, available, costs)
 
     def stop_actuation(self) -> Actuation:
-        """Motors off, for the failsafe when the vehicle link goes silent (tick -1: no
-        lockstep answer)."""
+        """Motors off, for the failsafe when the vehicle link goes silent (tick -1)."""
         self.control.reset()
         return self.outbox.actuation(self.estimation.last_stamp_ns or 0, -1, 0.0, 0.0)[1]
 
     def warm_up(self) -> None:
-        """Run every compiled planner once (numba compiles on first use, or loads its cache),
-        so that the first bid or replan does not stall a lockstep tick."""
+        """Compile the planners now, so the first bid or replan does not stall a tick."""
         self.planning.warm_up(self.estimation.position_xy)
-
-    def _own_fixes(self, frame: CameraFrame) -> list[Fix]:
-        me = str(self.vehicle_id)
-        return [
-            Fix(frame.capture_ns, fix.x_m, fix.y_m)
-            for fix in frame.fixes
-            if fix.object_kind == "vehicle" and fix.object_id == me
-        ]

@@ -10,10 +10,11 @@ from typing import Any
 
 import numpy as np
 
-from agent.estimation.wheel_ekf import WheelEKF
 from agent.guidance.pure_pursuit import GuidanceOutput
 from agent.health.diagnosis import Diagnosis
 from agent.mission import Mission
+from agent.pipeline.estimate import Estimation
+from agent.pipeline.track import Tracking
 from messages.header import Header, Stamper
 from messages.keys import Keys
 from messages.sim import Actuation
@@ -38,6 +39,10 @@ class Before:
     mode: Mode
     visited: int
     health: tuple[str, tuple[str, ...]]
+
+    @classmethod
+    def of(cls, mission: Mission, health: Diagnosis) -> Before:
+        return cls(mission.mode, len(mission.visited), (health.level, health.codes))
 
 
 class Outbox:
@@ -76,21 +81,17 @@ class Outbox:
 
     def reports(
         self,
-        stamp_ns: int | None,
         before: Before,
-        *,
-        health: Diagnosis,
         mission: Mission,
-        estimator: WheelEKF,
-        distance_travelled_m: float,
-        guidance: GuidanceOutput | None,
-        path_xy: np.ndarray,
+        estimation: Estimation,
+        tracking: Tracking,
+        health: Diagnosis,
     ) -> list[tuple[str, Any]]:
         """Health (on a change, else at 1 Hz), a new path, the state (on a change of mode or
         of the stops visited, else at state_rate_hz); none before the first reading, but
         the path."""
         out: list[tuple[str, Any]] = []
-        vid, stamp = self.vehicle_id, stamp_ns
+        vid, stamp = self.vehicle_id, estimation.last_stamp_ns
         if stamp is not None and (
             (health.level, health.codes) != before.health
             or stamp - self.last_health_ns >= HEALTH_PERIOD_NS
@@ -102,7 +103,7 @@ class Outbox:
             self.new_path = False
             key = self.keys.path(vid)
             header = self.stamper.header(key, stamp or 0)
-            out.append((key, path_plan(header, vid, mission.task_id, path_xy)))
+            out.append((key, path_plan(header, vid, mission.task_id, tracking.path_xy)))
         if stamp is not None and (
             mission.mode != before.mode
             or len(mission.visited) != before.visited
@@ -111,9 +112,9 @@ class Outbox:
             self.last_state_ns = stamp
             key = self.keys.state(vid)
             header = self.stamper.header(key, stamp)
-            pose, covariance = estimator.pose, estimator.covariance
+            ekf, distance_m = estimation.ekf, estimation.distance_travelled_m
             state = vehicle_state(
-                header, vid, pose, covariance, guidance, mission, distance_travelled_m
+                header, vid, ekf.pose, ekf.covariance, tracking.last, mission, distance_m
             )
             out.append((key, state))
         return out

@@ -20,17 +20,23 @@ PURE_PACKAGES = [
     "agent/guidance",
     "agent/control",
     "agent/estimation",
+    "agent/pipeline",
     "central/assignment",
     "sim/vehicles",
 ]
+PURE_MODULES = ["agent/mission.py", "agent/bidding.py", "agent/reports.py"]
 NODE_MODULES = ["agent/node.py", "central/node.py", "sim/node.py", "sim/monitor.py"]
 TRANSPORT = {"zenoh", "pymavlink"}
 PURE_ALLOWED = {"numpy", "scipy", "filterpy", "numba", "__future__"}
 
 
-def _modules() -> list[Path]:
+def _pure() -> list[Path]:
     files = [f for package in PURE_PACKAGES for f in sorted((ROOT / package).glob("*.py"))]
-    return files + [ROOT / m for m in NODE_MODULES]
+    return files + [ROOT / m for m in PURE_MODULES]
+
+
+def _modules() -> list[Path]:
+    return _pure() + [ROOT / m for m in NODE_MODULES]
 
 
 def _imports(path: Path) -> set[str]:
@@ -46,6 +52,8 @@ def _imports(path: Path) -> set[str]:
 def test_the_pure_packages_exist() -> None:
     for package in PURE_PACKAGES:
         assert list((ROOT / package).glob("*.py")), f"{package} has no modules"
+    for module in PURE_MODULES:
+        assert (ROOT / module).is_file(), f"{module} is missing"
 
 
 @pytest.mark.parametrize("path", _modules(), ids=lambda p: str(p.relative_to(ROOT)))
@@ -53,11 +61,7 @@ def test_no_transport_import(path: Path) -> None:
     assert not (_imports(path) & TRANSPORT)
 
 
-@pytest.mark.parametrize(
-    "path",
-    [f for package in PURE_PACKAGES for f in sorted((ROOT / package).glob("*.py"))],
-    ids=lambda p: str(p.relative_to(ROOT)),
-)
+@pytest.mark.parametrize("path", _pure(), ids=lambda p: str(p.relative_to(ROOT)))
 def test_pure_cores_import_only_maths(path: Path) -> None:
     stdlib = set(sys.stdlib_module_names)
     own = {"agent", "central", "sim", "messages"}

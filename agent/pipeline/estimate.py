@@ -17,6 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from agent.estimation.wheel_ekf import WheelEKF, WheelEKFParams
+from messages.scenario import VehicleParams
+from messages.sim import CameraFrame, Sensors
 
 NS = 1_000_000_000
 RELOCALISE_NIS = 400.0  # a camera fix this inconsistent restarts the filter at the fix
@@ -33,6 +35,28 @@ class Fix:
     y_m: float
 
 
+def ekf_params(
+    vehicle: VehicleParams, wheel_speed_std_radps: float, camera_std_m: float
+) -> WheelEKFParams:
+    """The filter's model (the vehicle's nominal wheels) and the noise it assumes."""
+    return WheelEKFParams(
+        wheel_radius_m=vehicle.wheel_radius_m,
+        axle_length_m=vehicle.axle_length_m,
+        wheel_speed_std_radps=wheel_speed_std_radps,
+        camera_std_m=camera_std_m,
+    )
+
+
+def own_fixes(frame: CameraFrame, vehicle_id: int) -> list[Fix]:
+    """The frame's fixes of this vehicle."""
+    me = str(vehicle_id)
+    return [
+        Fix(frame.capture_ns, fix.x_m, fix.y_m)
+        for fix in frame.fixes
+        if fix.object_kind == "vehicle" and fix.object_id == me
+    ]
+
+
 @dataclass(frozen=True)
 class EstimateInput:
     """One Sensors reading's odometry: stamp (ns), measured wheel speeds (left, right; rad/s),
@@ -41,6 +65,11 @@ class EstimateInput:
     stamp_ns: int
     wheel_radps: tuple[float, float]
     encoders_valid: bool
+
+    @classmethod
+    def of(cls, reading: Sensors) -> EstimateInput:
+        wheels_radps = (reading.wheel_left_radps, reading.wheel_right_radps)
+        return cls(reading.header.stamp_ns, wheels_radps, reading.encoders_valid)
 
 
 @dataclass(frozen=True)

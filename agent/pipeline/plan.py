@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agent.planning.astar import WorldPath, plan_path
+from agent.planning.astar import PlanStatus, WorldPath, plan_path
 from agent.planning.grid import OccupancyGrid, scenario_grid
 from agent.planning.incremental import IncrementalPlanner
 from messages.scenario import Scenario
@@ -57,13 +57,20 @@ class MapAndPlan:
         """A fresh shortest path on the current map."""
         return plan_path(self.grid, start_xy, goal_xy)
 
-    def start_replanner(self, goal_xy: tuple[float, float] | None) -> None:
-        """A replanner toward a task's goal (None: no task path to repair, no replanner)."""
-        self.replanner = (
-            None
-            if goal_xy is None
-            else IncrementalPlanner(self.grid.inflated, self.grid.spec.world_to_cell(*goal_xy))
-        )
+    def plan_leg(
+        self,
+        start_xy: tuple[float, float],
+        goal_xy: tuple[float, float],
+        path: WorldPath | None = None,
+    ) -> WorldPath:
+        """A leg's path (`path` when one is already planned, else a fresh one), and the
+        replanner that will repair it toward goal_xy (none when there is no path)."""
+        path = path if path is not None else self.plan(start_xy, goal_xy)
+        self.replanner = None
+        if path.status is PlanStatus.OK:
+            goal_cell = self.grid.spec.world_to_cell(*goal_xy)
+            self.replanner = IncrementalPlanner(self.grid.inflated, goal_cell)
+        return path
 
     def warm_up(self, xy: tuple[float, float]) -> None:
         """Run every compiled planner once (numba compiles on first use, or loads its cache)."""
