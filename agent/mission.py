@@ -12,10 +12,9 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass, field
 
+from agent.pipeline import NS
 from messages.command import FollowRoute, GoTo, Hold, Land, Release, RouteStop
 from messages.vehicle import Mode
-
-NS = 1_000_000_000
 
 
 class Event(enum.Enum):
@@ -51,25 +50,24 @@ class Transition:
 
 
 ANY = tuple(Mode)
+NOT_LANDED = tuple(m for m in Mode if m is not Mode.LANDED)
+GOING = (Mode.GOING,)
+# fmt: off
 _ROWS: tuple[tuple[tuple[Mode, ...], Event, Mode | None, Effect], ...] = (
-    # from modes                     event                            next mode     effect
-    (ANY, Event.GO_TO, None, Effect.START_LEG),
-    (ANY, Event.ALL_VISITED, Mode.IDLE, Effect.DROP_TASK),
-    (ANY, Event.HOLD, Mode.HOLDING, Effect.STOP),
-    (ANY, Event.LAND, Mode.LANDED, Effect.DROP_TASK),
-    (ANY, Event.RELEASE, Mode.IDLE, Effect.DROP_TASK),
-    (ANY, Event.PATH_OK, Mode.GOING, Effect.FOLLOW),
-    (ANY, Event.PATH_BLOCKED, Mode.BLOCKED, Effect.STOP),
-    ((Mode.GOING,), Event.ARRIVED, Mode.ARRIVED, Effect.STOP),
-    ((Mode.GOING,), Event.STOP_REACHED, None, Effect.START_LEG),
-    ((Mode.GOING,), Event.STOP_REACHED_CENTRAL_LOST, Mode.HOLDING, Effect.DROP_TASK),
-    (
-        tuple(m for m in Mode if m is not Mode.LANDED),
-        Event.CRITICAL_FAULT,
-        Mode.LANDED,
-        Effect.DROP_TASK,
-    ),
+    # from modes  event                            next mode     effect
+    (ANY,         Event.GO_TO,                     None,         Effect.START_LEG),
+    (ANY,         Event.ALL_VISITED,               Mode.IDLE,    Effect.DROP_TASK),
+    (ANY,         Event.HOLD,                      Mode.HOLDING, Effect.STOP),
+    (ANY,         Event.LAND,                      Mode.LANDED,  Effect.DROP_TASK),
+    (ANY,         Event.RELEASE,                   Mode.IDLE,    Effect.DROP_TASK),
+    (ANY,         Event.PATH_OK,                   Mode.GOING,   Effect.FOLLOW),
+    (ANY,         Event.PATH_BLOCKED,              Mode.BLOCKED, Effect.STOP),
+    (GOING,       Event.ARRIVED,                   Mode.ARRIVED, Effect.STOP),
+    (GOING,       Event.STOP_REACHED,              None,         Effect.START_LEG),
+    (GOING,       Event.STOP_REACHED_CENTRAL_LOST, Mode.HOLDING, Effect.DROP_TASK),
+    (NOT_LANDED,  Event.CRITICAL_FAULT,            Mode.LANDED,  Effect.DROP_TASK),
 )
+# fmt: on
 TRANSITIONS: dict[tuple[Mode, Event], Transition] = {
     (mode, event): Transition(next_mode, effect)
     for modes, event, next_mode, effect in _ROWS

@@ -15,6 +15,7 @@ from typing import Any
 from agent.bidding import Bidder
 from agent.config import AgentConfig
 from agent.mission import CentralWatch, Command, Effect, Event, Mission
+from agent.pipeline import NS
 from agent.pipeline.avoid import AvoidInput, avoid
 from agent.pipeline.control import Control, ControlInput
 from agent.pipeline.diagnose import DiagnoseInput, SelfDiagnosis
@@ -29,8 +30,6 @@ from messages.keys import Keys
 from messages.scenario import Scenario, find_vehicle
 from messages.sim import Actuation, CameraFrame, Sensors
 from messages.vehicle import Bid, Mode
-
-NS = 1_000_000_000
 
 
 class AgentNode:

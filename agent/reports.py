@@ -13,6 +13,7 @@ import numpy as np
 from agent.guidance.pure_pursuit import GuidanceOutput
 from agent.health.diagnosis import Diagnosis
 from agent.mission import Mission
+from agent.pipeline import NS
 from agent.pipeline.estimate import Estimation
 from agent.pipeline.track import Tracking
 from messages.header import Header, Stamper
@@ -28,7 +29,6 @@ from messages.vehicle import (
     VehicleState,
 )
 
-NS = 1_000_000_000
 HEALTH_PERIOD_NS = NS  # Health at 1 Hz, and at once on every change
 
 

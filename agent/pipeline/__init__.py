@@ -4,3 +4,5 @@
 
 agent/node.py calls them in this order; agent/mission.py holds the modes they move between.
 """
+
+NS = 1_000_000_000  # nanoseconds per second: stamps are sim/vehicle time in ns

@@ -17,10 +17,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from agent.estimation.wheel_ekf import WheelEKF, WheelEKFParams
+from agent.pipeline import NS
 from messages.scenario import VehicleParams
 from messages.sim import CameraFrame, Sensors
 
-NS = 1_000_000_000
 RELOCALISE_NIS = 400.0  # a camera fix this inconsistent restarts the filter at the fix
 RADIUS_CONFIDENT = 0.02  # a learned radius is judged once its std is below 2 % of nominal
 FIRST_DT_S = 0.05  # the tick length assumed until two readings have given the real one
