@@ -17,6 +17,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PURE_PACKAGES = [
     "agent/planning",
+    "agent/avoidance",
     "agent/guidance",
     "agent/control",
     "agent/estimation",

@@ -1,0 +1,53 @@
+"""Point-mass multi-vehicle runs of DRCA, judged by an oracle that is not DRCA.
+
+Oracle: the centre distances of the recorded positions, by scipy (>= r_i + r_j: no overlap),
+and every arrival time against the free-flight time (distance / speed, closed form) times 1.3,
+the requirement of issue 8.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.distance import pdist
+
+from agent.avoidance import Drca, NoAvoidance
+from agent.avoidance.pointmass import Scenario, circle, crossing, simulate
+
+TIME_FACTOR = 1.3
+
+
+def _check(scenario: Scenario) -> None:
+    result = simulate(scenario, lambda i: Drca(), record=True)
+    assert result.positions_m is not None
+    closest = min(float(pdist(frame).min()) for frame in result.positions_m)
+    assert closest >= 2 * scenario.radius_m
+    free = np.linalg.norm(scenario.goals_m - scenario.starts_m, axis=1) / scenario.max_speed_mps
+    assert not np.isnan(result.arrival_s).any()
+    assert np.all(result.arrival_s <= TIME_FACTOR * free + scenario.dt_s)
+
+
+def test_four_meet_at_a_crossing() -> None:
+    starts = np.array([[-1.0, 0.0], [0.0, -1.0], [1.0, 0.0], [0.0, 1.0]])
+    _check(Scenario("four", starts, -starts))
+
+
+def test_a_ring_of_eight_swaps_to_the_antipodes() -> None:
+    _check(circle(8, circle_m=1.5))
+
+
+def test_a_ring_of_six_in_3d_swaps_to_the_antipodes() -> None:
+    _check(circle(6, dim=3, circle_m=1.2))
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_random_crossing_of_a_square(seed: int) -> None:
+    _check(crossing(12, np.random.default_rng(seed), side_m=3.0))
+
+
+def test_the_oracle_sees_overlap_without_avoidance() -> None:
+    """The same check fails for the pass-through: head-on discs go through each other."""
+    starts = np.array([[-1.0, 0.0], [1.0, 0.0]])
+    result = simulate(Scenario("pair", starts, -starts), lambda i: NoAvoidance(), record=True)
+    assert result.positions_m is not None
+    assert min(float(pdist(f).min()) for f in result.positions_m) < 2 * 0.09
