@@ -10,6 +10,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "up": ("sim.launcher", "run a scenario: router, sim, central and one agent per vehicle"),
     "status": ("central.status", "show the vehicles and targets of a running swarm"),
     "assign": ("central.assign_cli", "allocate targets to units offline (auction, GA, routes)"),
+    "bench": ("agent.avoidance.bench_cli", "benchmark onboard algorithms: DRCA against ORCA"),
     "plan": ("agent.plan_cli", "plan a MovingAI benchmark with the onboard planner, check lengths"),
     "fault": ("central.fault_cli", "inject faults at run time, list them"),
     "mode": ("central.mode_cli", "switch central's coordination mode at run time"),

@@ -23,12 +23,19 @@ Where we differ:
   Morgansen's continuous-time control law and its proof of guaranteed avoidance under
   bounded turn rate therefore do not carry over; safety here is checked by simulation
   (tests/agent/test_avoidance_sim.py) with an independent distance oracle.
-- Resolution is a search over a finite set of candidates: carrots offset from the input one by
-  up to max_lateral_offset_m normal to the path (2 * lateral_steps + 1 offsets in 2D; rings
-  of 8 directions in 3D), times speeds from the preferred one down to 0. The cost of a
-  candidate velocity u is |u - u_pref| / max_speed, plus side_bias for a left offset (the
-  right-hand rule), plus hysteresis for moving off the last offset; candidates in conflict
-  cost more than any free one, and among them the later first contact is preferred.
+- Resolution is a search over a finite set of candidates: the carrot offset normal to the
+  path by up to max_lateral_offset_m (2 * lateral_steps + 1 offsets in 2D; rings of 8
+  directions in 3D), and slid back along the path by 0, 1/2, 4/5 or all of its distance (so
+  that the vehicle may turn up to 90 degrees, e.g. round a roundabout), times speeds from the
+  preferred one down to 0. The cost of a candidate velocity u (path direction t):
+  (u_pref - u.t) / v_max + 1/2 (u_pref - |u|) / v_max (lost progress, and lost speed: moving
+  sideways beats stopping), plus side_bias for a left offset (the right-hand rule), plus
+  hysteresis for moving off the last offset; candidates in conflict cost more than any free
+  one, and among them the later first contact is preferred.
+- A safety layer of ours above that: a candidate that would touch a neighbour (r_i + r_j, no
+  margin) within safety_horizon_s if that neighbour kept its velocity is used only when all
+  would, the latest touch first. It is what keeps discs apart in a crowd, where the shares
+  that each vehicle counts on from the others cannot all be given.
 - The share of each vehicle is written as in reciprocal velocity obstacles (van den Berg et
   al. 2008): a candidate u of vehicle i is tested against j with i's apparent velocity
   v_i + (u - v_i) / alpha_ij, alpha_ij being i's share of the change: 1/2 for equal priority,
@@ -37,6 +44,8 @@ Where we differ:
   stuck_after_s reports stuck (at the first step at or after that), and drops its hysteresis.
   A stuck neighbour is given way to in full (alpha = 1). Two stuck vehicles: the one of lower
   priority, then of higher id, gives way in full, the other takes share 1/4.
+- Neighbour.carrot_m is accepted but not used yet: the velocity the neighbour broadcasts
+  already follows its own moved carrot.
 """
 
 from __future__ import annotations

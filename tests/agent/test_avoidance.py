@@ -216,3 +216,27 @@ class _CheckedFree:
         if not np.array_equal(result.carrot_m, carrot_m):
             assert self.is_free(result.carrot_m)
         return result
+
+
+def _stuck_drca() -> Drca:
+    """A Drca that has made no progress for stuck_after_s (1 s) and so reports stuck."""
+    drca = Drca(AvoidanceParams(stuck_after_s=1.0))
+    own = OwnVehicle(5, np.zeros(2), np.zeros(2))
+    for k in range(21):
+        result = drca.step(own, np.array([0.3, 0.0]), 0.35, [], k * 0.05)
+    assert result.stuck
+    return drca
+
+
+def test_between_two_stuck_vehicles_the_higher_id_gives_way() -> None:
+    # Both stuck, equal priority: the tie-break by id. Own id 5 against 3 (own gives way in
+    # full) and against 9 (the other does): giving way turns further off the path.
+    own = OwnVehicle(5, np.zeros(2), np.array([0.35, 0.0]))
+    carrot = np.array([0.3, 0.0])
+    turn = {}
+    for other_id in (3, 9):
+        other = Neighbour(other_id, np.array([1.0, 0.0]), np.array([-0.35, 0.0]), 1.05, stuck=True)
+        result = _stuck_drca().step(own, carrot, 0.35, [other], 1.05)
+        assert result.stuck and result.active
+        turn[other_id] = float(np.linalg.norm(result.carrot_m - carrot))
+    assert turn[3] > turn[9]
