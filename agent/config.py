@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 import msgspec
 
+from agent.avoidance import AvoidanceParams
 from agent.control.pi import PIGains
 from agent.guidance.pure_pursuit import PursuitParams
 from agent.health.diagnosis import DiagnosisParams
@@ -15,6 +16,29 @@ Positive = Annotated[float, msgspec.Meta(gt=0)]
 NonNegative = Annotated[float, msgspec.Meta(ge=0)]
 
 
+class AvoidanceConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """`[agent.avoidance]`: collision avoidance between vehicles (DRCA on the carrot).
+
+    method: "drca", or "none" (no avoidance: for comparison runs only).
+    share_rate_hz: how often this vehicle publishes its Intent for the others (and on every
+        mode change); 10 Hz keeps a neighbour's data under 0.1 s old, well inside DRCA's
+        stale_after_s, at 1/2 the traffic of every 20 Hz tick.
+    neighbour_range_m: neighbours farther than this are not considered (3 m: DRCA's 3 s
+        horizon at two vehicles' closing speed of 0.7 m/s is 2.1 m, plus margin).
+    drca: the avoider's tuning (agent.avoidance.AvoidanceParams); its max_speed_mps is
+        taken from [agent.pursuit] max_speed_mps. Ground robots keep a 0.10 m separation
+        margin (not the point-mass 0.03 m): a differential drive reaches a moved carrot's
+        direction only after turning, and the margin absorbs that lag; it stays under the
+        rendezvous slots' 0.15 m gap (central.assignment.slots) so that neighbours on their
+        slots are not in conflict.
+    """
+
+    method: Literal["drca", "none"] = "drca"
+    share_rate_hz: Annotated[float, msgspec.Meta(gt=0, le=100)] = 10.0
+    neighbour_range_m: Positive = 3.0
+    drca: AvoidanceParams = AvoidanceParams(separation_margin_m=0.1)
+
+
 class AgentConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
     """pursuit: pure-pursuit look-ahead and speed limits. wheel_pi: PI gains of the wheel loops.
     inflation_margin_m: clearance added to the body radius when inflating obstacles.
@@ -22,6 +46,7 @@ class AgentConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fiel
     state_rate_hz: how often VehicleState is published (also on every mode change).
     link_timeout_s: failsafe: no sensor reading for this long (wall time) -> motors off.
     diagnosis: self-diagnosis thresholds and times (agent.health.diagnosis).
+    avoidance: collision avoidance between vehicles (AvoidanceConfig).
     central_timeout_s: failsafe: central gone this long (sim time) -> finish the current
         target, then hold.
     """
@@ -35,6 +60,7 @@ class AgentConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fiel
     central_timeout_s: Positive = 5.0
     link_timeout_s: Positive = 1.0
     diagnosis: DiagnosisParams = DiagnosisParams()
+    avoidance: AvoidanceConfig = AvoidanceConfig()
 
 
 def agent_config(scenario: Scenario, text: str = "", source: str = "<scenario>") -> AgentConfig:

@@ -9,14 +9,19 @@ Zenoh here: the process shell (agent/process.py), a batch simulator or a test dr
 
 from __future__ import annotations
 
+import dataclasses
 from operator import attrgetter
 from typing import Any
 
+import numpy as np
+
+from agent.avoidance import Drca, Neighbour, NoAvoidance
 from agent.bidding import Bidder
 from agent.config import AgentConfig
 from agent.mission import CentralWatch, Command, Effect, Event, Mission
+from agent.neighbours import NeighbourTable
 from agent.pipeline import NS
-from agent.pipeline.avoid import AvoidInput, avoid
+from agent.pipeline.avoid import Avoidance, AvoidInput, neighbour_from
 from agent.pipeline.control import Control, ControlInput
 from agent.pipeline.diagnose import DiagnoseInput, SelfDiagnosis
 from agent.pipeline.estimate import Estimate, EstimateInput, Estimation, ekf_params, own_fixes
@@ -29,7 +34,7 @@ from messages.command import FollowRoute, GoTo, Hold, Land, Release
 from messages.keys import Keys
 from messages.scenario import Scenario, find_vehicle
 from messages.sim import Actuation, CameraFrame, Sensors
-from messages.vehicle import Bid, Mode
+from messages.vehicle import Bid, Intent, Mode
 
 
 class AgentNode:
@@ -62,6 +67,23 @@ class AgentNode:
         self.bidder = Bidder(config.pursuit)
         self.outbox = Outbox(vehicle_id, keys, config.state_rate_hz)
         self.central = CentralWatch(config.central_timeout_s)
+        self.avoidance = self._avoidance(start.priority, vp.body_radius_m)
+        radio_rng = np.random.default_rng([abs(scenario.seed), vehicle_id])  # the radio's losses
+        self.neighbours = NeighbourTable(vehicle_id, radio_rng)
+        self.intent_period_ns = int(NS / config.avoidance.share_rate_hz)
+
+    def _avoidance(self, priority: int, body_radius_m: float) -> Avoidance:
+        settings = self.config.avoidance
+        params = dataclasses.replace(settings.drca, max_speed_mps=self.config.pursuit.max_speed_mps)
+        avoider = Drca(params) if settings.method == "drca" else NoAvoidance(params)
+        return Avoidance(
+            avoider,
+            self.config.pursuit,
+            self.vehicle_id,
+            priority,
+            body_radius_m,
+            self.planning.is_free_xy,
+        )
 
     # -- the step --------------------------------------------------------------------------
     def step(self, inbox: list[Any]) -> list[tuple[str, Any]]:
@@ -73,6 +95,11 @@ class AgentNode:
             match message:
                 case Sensors() if message.vehicle_id == self.vehicle_id:
                     sensors.append(message)
+                    self.neighbours.set_radio(
+                        message.neighbour_delay_s, message.neighbour_drop_fraction
+                    )
+                case Intent():
+                    self.neighbours.receive(message, (self.estimation.last_stamp_ns or 0) / NS)
                 case CameraFrame():
                     self.estimation.add_fixes(own_fixes(message, self.vehicle_id))
                 case GoTo() | Hold() | Land() | FollowRoute() | Release() if (
@@ -83,9 +110,12 @@ class AgentNode:
                     out.append(self._bid(message))
         estimates = [self._estimate_and_map(reading) for reading in sensors]
         if sensors:
-            out.append(self._tick(sensors[-1], estimates[-1]))
+            actuation = self._tick(sensors[-1], estimates[-1])
+            out += self._intent(sensors[-1].header.stamp_ns, estimates[-1], before.mode)
+            out.append(actuation)  # after the Intent: the neighbours hear it before the next tick
+        avoiding = (self.avoidance.last.stuck, self.avoidance.last.conflicts)
         return out + self.outbox.reports(
-            before, self.mission, self.estimation, self.tracking, self.diagnosis.health
+            before, self.mission, self.estimation, self.tracking, self.diagnosis.health, avoiding
         )
 
     def _estimate_and_map(self, reading: Sensors) -> Estimate:
@@ -106,7 +136,7 @@ class AgentNode:
         track = self.tracking.step(TrackInput(estimate.pose, now_s, going, cautious))
         if track.arrived:
             self._carry_out(self.mission.arrived(self.central_lost()))
-        avoided = avoid(
+        avoided = self.avoidance.step(
             AvoidInput(
                 pose=estimate.pose,
                 velocity_xy_mps=estimate.velocity_xy_mps,
@@ -136,9 +166,27 @@ class AgentNode:
         stamp_ns, duties = reading.header.stamp_ns, (control.duty_left, control.duty_right)
         return self.outbox.actuation(stamp_ns, reading.tick, *duties)
 
-    def _neighbours(self, now_s: float) -> tuple[Any, ...]:
-        """What is known of the other vehicles at now_s, for the avoid stage: none yet."""
-        return ()
+    def _neighbours(self, now_s: float) -> tuple[Neighbour, ...]:
+        """The other vehicles within range that this vehicle has heard of, for avoidance."""
+        x, y = self.estimation.position_xy
+        near = self.neighbours.within(x, y, self.config.avoidance.neighbour_range_m, now_s)
+        return tuple(neighbour_from(intent) for intent in near)
+
+    def _intent(self, stamp_ns: int, estimate: Estimate, mode_before: Mode) -> list[Any]:
+        """This vehicle's Intent for the others, at share_rate_hz and on a mode change."""
+        changed = self.mission.mode != mode_before
+        if not self.outbox.intent_due(stamp_ns, self.intent_period_ns, changed):
+            return []
+        avoided = self.avoidance.last
+        here = (estimate.x_m, estimate.y_m)
+        command = avoided.command
+        moving = command is not None and self.mission.mode == Mode.GOING
+        carrot = command.carrot_xy if command is not None else here
+        velocity = estimate.velocity_xy_mps
+        own = (self.avoidance.priority, self.avoidance.body_radius_m)
+        return [
+            self.outbox.intent(stamp_ns, here, velocity, carrot, own, avoided.stuck, not moving)
+        ]
 
     # -- the mission -----------------------------------------------------------------------
     def _command(self, command: Command) -> None:

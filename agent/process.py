@@ -25,6 +25,7 @@ from messages.transport import (
     obtain_scenario,
     run_client,
 )
+from messages.vehicle import Intent
 
 _LOG = logging.getLogger("zenswarm.agent")
 
@@ -59,6 +60,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     shell.subscribe(keys.camera, CameraFrame)
     shell.subscribe(keys.command(args.vehicle_id), Command)
     shell.subscribe(keys.bid_request, BidRequest)
+    shell.subscribe(keys.intent_all, Intent)  # every neighbour, for collision avoidance
     central_changes: queue.SimpleQueue[bool] = queue.SimpleQueue()
     shell.watch_alive(keys.alive_all("central"), lambda _key, up: central_changes.put(up))
     node.warm_up()  # compile or load the planners before the sim counts on this agent

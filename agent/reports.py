@@ -24,6 +24,7 @@ from messages.vehicle import (
     BidCost,
     Health,
     HealthLevel,
+    Intent,
     Mode,
     PathPlan,
     VehicleState,
@@ -53,6 +54,7 @@ class Outbox:
         self.stamper = Stamper(f"agent/{vehicle_id}")
         self.last_health_ns = self.last_state_ns = -(10**18)
         self.state_period_ns = int(NS / state_rate_hz)
+        self.last_intent_ns = -(10**18)
         self.new_path = False  # a path to publish with the next reports
 
     def actuation(
@@ -65,6 +67,35 @@ class Outbox:
             vehicle_id=self.vehicle_id,
             duty_left=duty_left,
             duty_right=duty_right,
+        )
+
+    def intent_due(self, stamp_ns: int, period_ns: int, changed: bool) -> bool:
+        """Intent is due every period_ns, and at once when the vehicle starts or stops."""
+        return changed or stamp_ns - self.last_intent_ns >= period_ns
+
+    def intent(
+        self,
+        stamp_ns: int,
+        position_xy: tuple[float, float],
+        velocity_xy: tuple[float, float],
+        carrot_xy: tuple[float, float],
+        own: tuple[int, float],
+        stuck: bool,
+        parked: bool,
+    ) -> tuple[str, Intent]:
+        """What the neighbours need (own = (priority, body radius m)), on the ground: z = 0."""
+        self.last_intent_ns = stamp_ns
+        key = self.keys.intent(self.vehicle_id)
+        return key, Intent(
+            header=self.stamper.header(key, stamp_ns),
+            vehicle_id=self.vehicle_id,
+            position_m=(position_xy[0], position_xy[1], 0.0),
+            velocity_mps=(velocity_xy[0], velocity_xy[1], 0.0),
+            carrot_m=(carrot_xy[0], carrot_xy[1], 0.0),
+            priority=own[0],
+            body_radius_m=own[1],
+            stuck=stuck,
+            parked=parked,
         )
 
     def bid(
@@ -86,6 +117,7 @@ class Outbox:
         estimation: Estimation,
         tracking: Tracking,
         health: Diagnosis,
+        avoiding: tuple[bool, tuple[int, ...]] = (False, ()),
     ) -> list[tuple[str, Any]]:
         """Health (on a change, else at 1 Hz), a new path, the state (on a change of mode or
         of the stops visited, else at state_rate_hz); none before the first reading, but
@@ -114,7 +146,7 @@ class Outbox:
             header = self.stamper.header(key, stamp)
             ekf, distance_m = estimation.ekf, estimation.distance_travelled_m
             state = vehicle_state(
-                header, vid, ekf.pose, ekf.covariance, tracking.last, mission, distance_m
+                header, vid, ekf.pose, ekf.covariance, tracking.last, mission, distance_m, avoiding
             )
             out.append((key, state))
         return out
@@ -128,6 +160,7 @@ def vehicle_state(
     guidance: GuidanceOutput | None,
     mission: Mission,
     distance_travelled_m: float,
+    avoiding: tuple[bool, tuple[int, ...]] = (False, ()),
 ) -> VehicleState:
     """The state report: the pose (world frame) and the sqrt of the largest eigenvalue of its
     3x3 covariance's position block, the newest guidance while going (else standing at the
@@ -153,6 +186,8 @@ def vehicle_state(
         distance_travelled_m=distance_travelled_m,
         visited_ids=tuple(mission.visited),
         last_command_id=mission.last_command_id,
+        stuck=avoiding[0],
+        avoiding=avoiding[1],
     )
 
 

@@ -67,6 +67,7 @@ class Intent(msgspec.Struct, frozen=True, kw_only=True):
     is, at header.stamp_ns (sim or vehicle time). World frame (ENU; z = 0 on the ground), m.
 
     stuck: it has made no progress toward its carrot for a while (a tie-break gives way to it).
+    parked: it stands still on purpose (no task, arrived, holding, landed) and will not dodge.
     """
 
     header: Header
@@ -77,6 +78,7 @@ class Intent(msgspec.Struct, frozen=True, kw_only=True):
     priority: int = 0
     body_radius_m: float = 0.09
     stuck: bool = False
+    parked: bool = False
 
 
 class Health(msgspec.Struct, frozen=True, kw_only=True):

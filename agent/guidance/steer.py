@@ -40,3 +40,15 @@ def steer_to(
         turn = math.copysign(limit, turn)
         speed = limit / abs(curvature)
     return speed, turn
+
+
+def turn_toward(
+    x_m: float, y_m: float, yaw_rad: float, carrot_xy: tuple[float, float], params: PursuitParams
+) -> float:
+    """The turn rate (rad/s, CCW) of a turn in place toward carrot_xy."""
+    dx_m, dy_m = carrot_xy[0] - x_m, carrot_xy[1] - y_m
+    if math.hypot(dx_m, dy_m) < 1e-9:
+        return 0.0
+    alpha = wrap_angle(math.atan2(dy_m, dx_m) - yaw_rad)
+    limit = params.max_turn_rate_radps
+    return max(-limit, min(limit, params.heading_gain * alpha))
