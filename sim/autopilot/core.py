@@ -112,6 +112,7 @@ class Px4Autopilot:
         self._vehicle: VehicleState | None = None
         self._out: list[Outbound] = []
         self.rejected_commands = 0
+        self.peers: dict[tuple[int, int], tuple[int, float]] = {}  # (sys, comp) -> (type, t)
 
     # -- the step ---------------------------------------------------------------------------
 
@@ -145,6 +146,9 @@ class Px4Autopilot:
             return mav.MAV_LANDED_STATE_LANDING
         return mav.MAV_LANDED_STATE_IN_AIR
 
+    def stream_interval_s(self, msg_id: int) -> float:
+        return self._intervals_s[msg_id]
+
     def param(self, name: str) -> float:
         return self.params.values[name]
 
@@ -168,6 +172,8 @@ class Px4Autopilot:
         elif kind == "SET_POSITION_TARGET_LOCAL_NED":
             if msg.target_system in (0, self.system_id):
                 self._offboard_setpoint(msg)
+        elif kind == "HEARTBEAT":
+            self.peers[(msg.get_srcSystem(), msg.get_srcComponent())] = (msg.type, self._now_s)
         elif kind in ("VISION_POSITION_ESTIMATE", "ODOMETRY"):
             self._vision_rx_s = self._now_s
         elif kind.startswith("PARAM_"):
