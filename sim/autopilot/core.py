@@ -5,8 +5,8 @@ on) and the vehicle's estimate, and returns the messages to send and the setpoin
 vehicle's inner loop. No sockets, no clock: the UDP endpoint and the sim drive it.
 
 PX4 rules kept here (docs.px4.io, flight_modes/offboard and the commander's behaviour):
-- OFFBOARD is refused (TEMPORARILY_REJECTED) unless setpoints are streaming: at least two
-  SET_POSITION_TARGET_LOCAL_NED within the last second, the newest within COM_OF_LOSS_T.
+- OFFBOARD is refused (TEMPORARILY_REJECTED) unless setpoints are streaming: the newest
+  SET_POSITION_TARGET_LOCAL_NED younger than COM_OF_LOSS_T (the commander's check).
 - In OFFBOARD, no setpoint for COM_OF_LOSS_T: failsafe; hold for COM_FAIL_ACT_T (setpoints
   coming back in that time return to OFFBOARD), then COM_OBL_RC_ACT (modes that need RC,
   and terminate, land here: the sim has no RC).
@@ -52,6 +52,11 @@ DEFAULT_INTERVALS_S = {
     mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 0.5,
     mav.MAVLINK_MSG_ID_HOME_POSITION: 2.0,
 }
+
+
+def as_int(param: float) -> int:
+    """A COMMAND_LONG float parameter as an integer; NaN (MAVSDK's "unused") and inf as 0."""
+    return round(param) if math.isfinite(param) else 0
 
 
 @dataclass(frozen=True, slots=True)
@@ -112,6 +117,7 @@ class Px4Autopilot:
         self._vehicle: VehicleState | None = None
         self._out: list[Outbound] = []
         self.rejected_commands = 0
+        self.malformed_messages = 0
         self.peers: dict[tuple[int, int], tuple[int, float]] = {}  # (sys, comp) -> (type, t)
 
     # -- the step ---------------------------------------------------------------------------
@@ -127,8 +133,14 @@ class Px4Autopilot:
         self._now_s, self._vehicle, self._out = now_s, vehicle, []
         if not self.armed:
             self._hold_enu_m = vehicle.position_enu_m
+            if self.home_enu_m is None and self._position_valid():
+                self.home_enu_m = vehicle.position_enu_m  # as PX4: home at the first fix
         for item in inbound:
-            self._handle(item)
+            try:
+                self._handle(item)
+            except (ValueError, TypeError, AttributeError, OverflowError):
+                # A malformed message is counted, never raised into the loop.
+                self.malformed_messages += 1
         self._supervise(vehicle)
         self._emit_streams(vehicle)
         return AutopilotStep(tuple(self._out), self._setpoint(vehicle))
@@ -191,7 +203,7 @@ class Px4Autopilot:
     def _command(self, channel: int, msg: mav.MAVLink_message) -> None:
         cmd = msg.command
         if cmd == mav.MAV_CMD_COMPONENT_ARM_DISARM:
-            result = self._arm(msg.param1 >= 0.5, round(msg.param2) == FORCE_MAGIC)
+            result = self._arm(msg.param1 >= 0.5, as_int(msg.param2) == FORCE_MAGIC)
         elif cmd == mav.MAV_CMD_NAV_TAKEOFF:
             result = self._takeoff(msg.param7)
         elif cmd == mav.MAV_CMD_NAV_LAND:
@@ -200,13 +212,13 @@ class Px4Autopilot:
             result = self._request_mode(NavState.RTL)
         elif cmd == mav.MAV_CMD_DO_SET_MODE:
             wanted = None
-            if int(msg.param1) & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-                wanted = nav_state_of(round(msg.param2), round(msg.param3))
+            if as_int(msg.param1) & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                wanted = nav_state_of(as_int(msg.param2), as_int(msg.param3))
             result = self._request_mode(wanted)
         elif cmd == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
-            result = self._set_interval(round(msg.param1), msg.param2)
+            result = self._set_interval(as_int(msg.param1), msg.param2)
         elif cmd in (mav.MAV_CMD_REQUEST_MESSAGE, mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
-            wanted_id = round(msg.param1) if cmd == mav.MAV_CMD_REQUEST_MESSAGE else 148
+            wanted_id = as_int(msg.param1) if cmd == mav.MAV_CMD_REQUEST_MESSAGE else 148
             reply = self._one_shot(wanted_id)
             result = mav.MAV_RESULT_ACCEPTED if reply else mav.MAV_RESULT_UNSUPPORTED
             self._ack(channel, msg, cmd, result)
@@ -235,12 +247,7 @@ class Px4Autopilot:
             return mav.MAV_RESULT_ACCEPTED
         if self.armed:
             return mav.MAV_RESULT_ACCEPTED
-        reason = None
-        if not self._position_valid():
-            reason = "Arming denied: no position estimate"
-        elif self.battery_fraction < self.param("BAT_LOW_THR"):
-            pct, thr = round(100 * self.battery_fraction), round(100 * self.param("BAT_LOW_THR"))
-            reason = f"Arming denied: battery low ({pct}% < {thr}%)"
+        reason = self._arming_check()
         if reason is not None and not force:
             self._text(mav.MAV_SEVERITY_CRITICAL, reason)
             return mav.MAV_RESULT_DENIED
@@ -249,6 +256,15 @@ class Px4Autopilot:
         self._send(tm.home_position(self.origin, self.home_enu_m))
         self._text(mav.MAV_SEVERITY_INFO, "Armed by external command")
         return mav.MAV_RESULT_ACCEPTED
+
+    def _arming_check(self) -> str | None:
+        """Why arming would be denied now, or None (also SYS_STATUS's pre-arm bit)."""
+        if not self._position_valid():
+            return "Arming denied: no position estimate"
+        if self.battery_fraction < self.param("BAT_LOW_THR"):
+            pct, thr = round(100 * self.battery_fraction), round(100 * self.param("BAT_LOW_THR"))
+            return f"Arming denied: battery low ({pct}% < {thr}%)"
+        return None
 
     def _disarm(self, text: str) -> None:
         if self.armed:
@@ -300,6 +316,8 @@ class Px4Autopilot:
     def _set_interval(self, msg_id: int, interval_us: float) -> int:
         if msg_id not in DEFAULT_INTERVALS_S or msg_id == mav.MAVLINK_MSG_ID_HEARTBEAT:
             return mav.MAV_RESULT_UNSUPPORTED
+        if not math.isfinite(interval_us):
+            return mav.MAV_RESULT_DENIED
         if interval_us == 0:
             self._intervals_s[msg_id] = DEFAULT_INTERVALS_S[msg_id]
         else:
@@ -335,6 +353,8 @@ class Px4Autopilot:
             self._takeoff_z_m - TAKEOFF_DONE_M
         ):
             self._enter(NavState.LOITER)
+            p = v.position_enu_m
+            self._hold_enu_m = (p[0], p[1], self._takeoff_z_m)  # hold at the takeoff altitude
         if self.nav_state is NavState.RTL:
             self._advance_rtl(v)
         self._supervise_ground(v)
@@ -441,4 +461,6 @@ class Px4Autopilot:
         if msg_id == mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
             home_up = self.home_enu_m[2] if self.home_enu_m is not None else 0.0
             return tm.global_position(t_ms, v, self.origin, home_up)
+        if msg_id == mav.MAVLINK_MSG_ID_SYS_STATUS:
+            return tm.sys_status(self.battery_fraction, self._cells, self._arming_check() is None)
         return tm.simple_stream(msg_id, t_ms, v, self.battery_fraction, self._cells)

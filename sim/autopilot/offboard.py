@@ -14,8 +14,11 @@ from pymavlink.dialects.v20 import common as mav
 from agent.links.frames import ned_to_enu, yaw_ned_to_enu
 from sim.autopilot.vehicle import Vec3
 
+# PX4's docs ask for > 2 Hz before and during OFFBOARD; its commander only checks that the
+# newest setpoint is younger than COM_OF_LOSS_T (offboard_control_signal_lost), which is what
+# lets MAVSDK's set-a-setpoint-then-start() work. We do what the commander does.
 STREAM_WINDOW_S = 1.0
-MIN_SETPOINTS_IN_WINDOW = 2  # "> 2 Hz" streaming, as PX4 asks before and during OFFBOARD
+MIN_SETPOINTS_IN_WINDOW = 1
 TYPE_MASK_POS = 0b111
 TYPE_MASK_VEL = 0b111000
 TYPE_MASK_YAW = 1 << 10

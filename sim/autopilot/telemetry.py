@@ -116,11 +116,14 @@ def battery_voltage_mv(fraction: float, cells: int) -> int:
     return round(cells * (3500 + 700 * min(max(fraction, 0.0), 1.0)))
 
 
-def sys_status(fraction: float, cells: int) -> mav.MAVLink_message:
+def sys_status(fraction: float, cells: int, prearm_ok: bool) -> mav.MAVLink_message:
+    """Sensors all healthy; the pre-arm bit healthy when arming would be allowed (MAVSDK's
+    is_armable reads it)."""
+    prearm = mav.MAV_SYS_STATUS_PREARM_CHECK
     return mav.MAVLink_sys_status_message(
-        SENSORS,
-        SENSORS,
-        SENSORS,
+        SENSORS | prearm,
+        SENSORS | prearm,
+        SENSORS | (prearm if prearm_ok else 0),
         100,
         battery_voltage_mv(fraction, cells),
         -1,
@@ -167,13 +170,11 @@ def statustext(severity: int, text: str) -> mav.MAVLink_message:
 def simple_stream(
     msg_id: int, t_ms: int, s: VehicleState, battery_fraction: float, cells: int
 ) -> mav.MAVLink_message:
-    """LOCAL_POSITION_NED, ATTITUDE, SYS_STATUS or BATTERY_STATUS from the vehicle's state."""
+    """LOCAL_POSITION_NED, ATTITUDE or BATTERY_STATUS from the vehicle's state."""
     if msg_id == mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
         return local_position(t_ms, s)
     if msg_id == mav.MAVLINK_MSG_ID_ATTITUDE:
         return attitude(t_ms, s)
-    if msg_id == mav.MAVLINK_MSG_ID_SYS_STATUS:
-        return sys_status(battery_fraction, cells)
     if msg_id == mav.MAVLINK_MSG_ID_BATTERY_STATUS:
         return battery_status(battery_fraction, cells)
     raise ValueError(f"no stream for message id {msg_id}")

@@ -408,3 +408,16 @@ def test_signing_accepts_only_the_right_key(peer_key: bytes | None, accepted: bo
             assert result is None and not b.ap.armed and b.endpoint.rejected_frames > 0
     finally:
         b.close()
+
+
+def test_unmodified_mavsdk_flies_the_emulator() -> None:
+    # MAVSDK (the `mavsdk` wheel's own C++ library, unmodified) as the peer: discover, health,
+    # arm, takeoff, offboard to a NED target, stop, land. Every step checks its effect on the
+    # emulated vehicle (see tests/bench/bench_mavsdk_emulator.py).
+    pytest.importorskip("mavsdk")
+    from tests.bench.bench_mavsdk_emulator import fly
+
+    port = free_udp_port()
+    results = fly(port, speedup=4.0, ports=SitlPorts(0, port, 0, free_udp_port()))
+    failed = [(name, detail) for name, ok, detail in results if not ok]
+    assert len(results) == 9 and not failed
