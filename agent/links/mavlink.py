@@ -250,7 +250,7 @@ class MavlinkLink:
         home = self.telemetry.home
         amsl = float("nan") if home is None else home.alt_m + alt_m
         self._command(
-            MAV.MAV_CMD_NAV_TAKEOFF, -1, 0, 0, float("nan"), float("nan"), float("nan"), amsl
+            MAV.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), float("nan"), float("nan"), amsl
         )
 
     def land(self) -> None:

@@ -72,6 +72,7 @@ class Flight:
         key: bytes | None = None,
         link_key_path: Path | None = None,
         params: dict | None = None,
+        command_attempts: int = 3,
         **ap_kw,
     ) -> None:
         port = free_udp_port()
@@ -81,7 +82,11 @@ class Flight:
         self.runner = AutopilotRunner(endpoint, self.vehicle, speedup=SPEEDUP).start()
         signing = SigningConfig(link_key_path) if link_key_path else None
         self.link = MavlinkLink(
-            f"udpin://127.0.0.1:{port}", signing=signing, origin=ORIGIN, command_timeout_s=0.5
+            f"udpin://127.0.0.1:{port}",
+            signing=signing,
+            origin=ORIGIN,
+            command_timeout_s=0.5,
+            command_attempts=command_attempts,
         )
 
     def close(self) -> None:
@@ -169,8 +174,9 @@ def test_ardupilot_modes_both_ways(vehicle_type: int, number: int, mode: FlightM
 class FakeArduPilot(threading.Thread):
     """Heartbeats as an ArduPilot Copter (or Rover) and acks every COMMAND_LONG."""
 
-    def __init__(self, port: int, vehicle_type: int, custom_mode: int) -> None:
+    def __init__(self, port: int, vehicle_type: int, custom_mode: int, drop: int = 0) -> None:
         super().__init__(daemon=True)
+        self.drop = drop  # COMMAND_LONGs to ignore first (a lossy link)
         self.conn = mavutil.mavlink_connection(
             f"udpout:127.0.0.1:{port}", source_system=7, source_component=1, dialect="common"
         )
@@ -187,7 +193,8 @@ class FakeArduPilot(threading.Thread):
             m = self.conn.recv_match(type="COMMAND_LONG", blocking=True, timeout=0.01)
             if m is not None:
                 self.commands.append(m)
-                self.conn.mav.command_ack_send(m.command, 0)
+                if len(self.commands) > self.drop:
+                    self.conn.mav.command_ack_send(m.command, 0)
 
 
 @pytest.mark.parametrize(
@@ -219,6 +226,28 @@ def test_ardupilot_is_recognised_and_commanded_by_its_numbers(
         link.close()
 
 
+def test_commands_are_retried_with_rising_confirmation_then_time_out() -> None:
+    port = free_udp_port()
+    link = MavlinkLink(f"udpin://127.0.0.1:{port}", command_timeout_s=0.2, command_attempts=3)
+    fake = FakeArduPilot(port, 2, COPTER["GUIDED"])
+    fake.start()
+    try:
+        link.connect(timeout_s=3.0)
+        fake.drop = len(fake.commands) + 2  # the next two commands are lost
+        link.arm()  # two attempts lost, the third acked: no error
+        arms = [c for c in fake.commands if c.command == 400]
+        assert [c.confirmation for c in arms] == [0, 1, 2] and arms[0].param1 == 1
+        fake.drop = 10**6  # from now on nothing is acked
+        with pytest.raises(CommandTimeout) as err:
+            link.disarm()
+        disarms = [c for c in fake.commands if c.command == 400 and c.param1 == 0]
+        assert err.value.attempts == 3 and [c.confirmation for c in disarms] == [0, 1, 2]
+    finally:
+        fake.stop.set()
+        fake.join(timeout=2)
+        link.close()
+
+
 # -- against the PX4 emulator ------------------------------------------------------------------
 
 
@@ -242,7 +271,7 @@ def test_arm_takeoff_offboard_land(flight: Flight) -> None:
     assert flight.poll_for(8.0, lambda: flight.vehicle.state().position_enu_m[2] > 2.8)
     assert flight.poll_for(2.0, lambda: flight.link.telemetry.landed_state is LandedState.IN_AIR)
     flight.link.send_setpoint(position_enu_m=(2.0, 1.0, 3.0), yaw_enu_rad=math.pi / 2)
-    flight.link.start_offboard()
+    flight.link.start_offboard(prestream_s=0.5)
     assert flight.ap.nav_state.name == "OFFBOARD"
     # Only poll() from here: the link keeps the stream alive (PX4 would fail safe otherwise).
     assert flight.poll_for(
@@ -323,10 +352,10 @@ def test_signing_accepted_refused_and_timestamps_persist(tmp_path: Path) -> None
     _, first = load_signing(SigningConfig(tmp_path / "good.key"), wall_s=1420070400 + 10)
     assert first > stamp
     # Wrong key: the emulator's signed heartbeats are dropped by the link -> no autopilot.
-    f = Flight(key=key, link_key_path=tmp_path / "bad.key")
+    f = Flight(key=key, link_key_path=tmp_path / "bad.key", command_attempts=1)
     try:
         with pytest.raises(LinkTimeout):
-            f.link.connect(timeout_s=1.0)
+            f.link.connect(timeout_s=0.5)  # 2 sim-s: two emulator heartbeats dropped
         f.link.target_system = 1
         with pytest.raises(CommandTimeout):
             f.link.arm()
