@@ -21,15 +21,23 @@ import logging
 import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
-from pathlib import Path
+from dataclasses import replace
 from typing import Any
-from urllib.parse import urlparse
 
 os.environ.setdefault("MAVLINK20", "1")  # pymavlink picks MAVLink 2 from this at set_dialect
 from pymavlink import mavutil  # noqa: E402
 
 from agent.links.frames import GeodeticOrigin, Vec3, enu_to_ned, yaw_enu_to_ned  # noqa: E402
+from agent.links.mavlink_setup import (  # noqa: E402
+    CommandDenied,
+    CommandTimeout,
+    LinkError,
+    LinkTimeout,
+    SigningConfig,
+    connection_args,
+    load_signing,
+    persist_timestamp,
+)
 from agent.links.mavlink_translate import (  # noqa: E402
     AutopilotKind,
     AutopilotStatus,
@@ -49,8 +57,6 @@ from agent.links.mavlink_translate import (  # noqa: E402
 )
 
 MAV = mavutil.mavlink
-SIGNING_EPOCH_S = 1420070400
-TICKS_PER_S = 100_000
 MAX_MESSAGES_PER_POLL = 2000
 FORCE_MAGIC = 21196
 # Telemetry asked for at connect (message id -> Hz).
@@ -63,79 +69,6 @@ MESSAGE_RATES_HZ = {
     MAV.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
 }
 LOG_LEVEL_OF_SEVERITY = {0: 50, 1: 50, 2: 50, 3: 40, 4: 30, 5: 20, 6: 20, 7: 10}
-
-
-class LinkError(Exception):
-    """Base of the link's errors."""
-
-
-class LinkTimeout(LinkError):
-    """No autopilot heartbeat within the bound."""
-
-
-class CommandTimeout(LinkError):
-    def __init__(self, command: int, attempts: int) -> None:
-        super().__init__(f"command {command}: no COMMAND_ACK after {attempts} attempts")
-        self.command, self.attempts = command, attempts
-
-
-class CommandDenied(LinkError):
-    """The autopilot answered with a result other than ACCEPTED; `reason` is the STATUSTEXT
-    it sent meanwhile, if any."""
-
-    def __init__(self, command: int, result: int, reason: str | None) -> None:
-        name = MAV.enums["MAV_RESULT"][result].name if result in MAV.enums["MAV_RESULT"] else result
-        super().__init__(f"command {command}: {name}" + (f" ({reason})" if reason else ""))
-        self.command, self.result, self.reason = command, result, reason
-
-
-@dataclass(frozen=True, slots=True)
-class SigningConfig:
-    key_path: Path
-    timestamp_path: Path | None = None  # default: the key's path + ".timestamp"
-    link_id: int = 0
-
-    def stamp_path(self) -> Path:
-        return self.timestamp_path or self.key_path.with_name(self.key_path.name + ".timestamp")
-
-
-def connection_args(url: str) -> tuple[str, int]:
-    """A link URL -> (pymavlink device string, baud). ValueError names a bad URL."""
-    parsed = urlparse(url)
-    scheme, netloc = parsed.scheme, parsed.netloc
-    if scheme == "serial":
-        device, _, baud = parsed.path.rpartition(":")
-        if not device or not baud.isdigit():
-            raise ValueError(f"{url!r}: expected serial:///dev/NAME:BAUD")
-        return device, int(baud)
-    if scheme in ("udpin", "udpout", "tcp", "udp"):
-        host, _, port = netloc.rpartition(":")
-        if not port.isdigit():
-            raise ValueError(f"{url!r}: expected {scheme}://HOST:PORT")
-        if scheme == "udp":  # MAVSDK's udp://[host]:port listens
-            return f"udpin:{host or '0.0.0.0'}:{port}", 0
-        if not host:
-            raise ValueError(f"{url!r}: expected {scheme}://HOST:PORT")
-        return f"{scheme}:{host}:{port}", 0
-    raise ValueError(f"{url!r}: scheme must be serial, udpin, udpout, tcp or udp")
-
-
-def load_signing(config: SigningConfig, wall_s: float) -> tuple[bytes, int]:
-    """The key and the first timestamp: max(wall clock, persisted + 1 s) in 10 us ticks (the
-    1 s margin covers frames signed after the last persist)."""
-    key = config.key_path.read_bytes()
-    if len(key) != 32:
-        raise ValueError(f"{config.key_path}: a MAVLink 2 signing key is 32 bytes, got {len(key)}")
-    now_ticks = int(max(wall_s - SIGNING_EPOCH_S, 0.0) * TICKS_PER_S)
-    path = config.stamp_path()
-    persisted = int(path.read_text().strip() or 0) if path.exists() else 0
-    return key, max(now_ticks, persisted + TICKS_PER_S if persisted else 0)
-
-
-def persist_timestamp(path: Path, ticks: int) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(f"{ticks}\n")
-    tmp.replace(path)
 
 
 class MavlinkLink:
@@ -443,3 +376,15 @@ class MavlinkLink:
         elif kind == "GLOBAL_POSITION_INT" and self._origin is not None:
             enu = translate_from_global_position(msg, self._origin)
             self.telemetry = replace(t, global_position_enu_m=enu)
+
+
+__all__ = [
+    "CommandDenied",
+    "CommandTimeout",
+    "LinkError",
+    "LinkTimeout",
+    "MavlinkLink",
+    "SigningConfig",
+    "connection_args",
+    "load_signing",
+]

@@ -31,6 +31,7 @@ from sim.autopilot.offboard import OffboardInput
 from sim.autopilot.params import PARAMS
 from sim.autopilot.params_protocol import ParamServer
 from sim.autopilot.px4_modes import NavState, nav_state_of, nav_state_of_custom_mode
+from sim.autopilot.streams import StreamScheduler
 from sim.autopilot.vehicle import IDLE, InnerSetpoint, Vec3, VehicleState
 
 FORCE_MAGIC = 21196
@@ -41,17 +42,6 @@ ARRIVED_M = 0.5
 ACTION_OF_OBL = {3: NavState.RTL, 4: NavState.LAND, 5: NavState.LOITER}
 
 POSITION_STREAMS = (mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT)
-# Stream -> default interval (s); SET_MESSAGE_INTERVAL changes them.
-DEFAULT_INTERVALS_S = {
-    mav.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
-    mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 0.05,
-    mav.MAVLINK_MSG_ID_ATTITUDE: 0.05,
-    mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.1,
-    mav.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
-    mav.MAVLINK_MSG_ID_BATTERY_STATUS: 1.0,
-    mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 0.5,
-    mav.MAVLINK_MSG_ID_HOME_POSITION: 2.0,
-}
 
 
 def as_int(param: float) -> int:
@@ -110,8 +100,7 @@ class Px4Autopilot:
         self._took_off = False
         self._vision_rx_s = -math.inf
         self._offboard = OffboardInput()
-        self._intervals_s = dict(DEFAULT_INTERVALS_S)
-        self._last_emit_s: dict[int, float] = {}
+        self._streams = StreamScheduler()
         self._now_s = 0.0
         self._boot_s: float | None = None
         self._vehicle: VehicleState | None = None
@@ -159,7 +148,7 @@ class Px4Autopilot:
         return mav.MAV_LANDED_STATE_IN_AIR
 
     def stream_interval_s(self, msg_id: int) -> float:
-        return self._intervals_s[msg_id]
+        return self._streams.intervals_s[msg_id]
 
     def param(self, name: str) -> float:
         return self.params.values[name]
@@ -216,7 +205,7 @@ class Px4Autopilot:
                 wanted = nav_state_of(as_int(msg.param2), as_int(msg.param3))
             result = self._request_mode(wanted)
         elif cmd == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
-            result = self._set_interval(as_int(msg.param1), msg.param2)
+            result = self._streams.set_interval(as_int(msg.param1), msg.param2)
         elif cmd in (mav.MAV_CMD_REQUEST_MESSAGE, mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
             wanted_id = as_int(msg.param1) if cmd == mav.MAV_CMD_REQUEST_MESSAGE else 148
             reply = self._one_shot(wanted_id)
@@ -311,17 +300,6 @@ class Px4Autopilot:
         self.nav_state, self._failsafe_since_s = nav, None
         self._hold_enu_m = self._vehicle.position_enu_m
         self._rtl_phase = "climb"
-        return mav.MAV_RESULT_ACCEPTED
-
-    def _set_interval(self, msg_id: int, interval_us: float) -> int:
-        if msg_id not in DEFAULT_INTERVALS_S or msg_id == mav.MAVLINK_MSG_ID_HEARTBEAT:
-            return mav.MAV_RESULT_UNSUPPORTED
-        if not math.isfinite(interval_us):
-            return mav.MAV_RESULT_DENIED
-        if interval_us == 0:
-            self._intervals_s[msg_id] = DEFAULT_INTERVALS_S[msg_id]
-        else:
-            self._intervals_s[msg_id] = math.inf if interval_us < 0 else interval_us * 1e-6
         return mav.MAV_RESULT_ACCEPTED
 
     def _one_shot(self, msg_id: int) -> mav.MAVLink_message | None:
@@ -437,13 +415,10 @@ class Px4Autopilot:
     def _emit_streams(self, v: VehicleState) -> None:
         assert self._boot_s is not None
         t_ms = round((self._now_s - self._boot_s) * 1000) & 0xFFFFFFFF
-        for msg_id, interval_s in self._intervals_s.items():
-            # 1 us slack: a stream due at k * interval is not skipped by float rounding.
-            if self._now_s - self._last_emit_s.get(msg_id, -math.inf) < interval_s - 1e-6:
-                continue
+        for msg_id in self._streams.due(self._now_s):
             msg = self._stream_message(msg_id, t_ms, v)
             if msg is not None:
-                self._last_emit_s[msg_id] = self._now_s
+                self._streams.sent(msg_id, self._now_s)
                 self._send(msg)
 
     def _stream_message(
