@@ -37,6 +37,7 @@ from agent.links.mavlink_translate import (  # noqa: E402
     LandedState,
     decode_mode,
     mode_command_params,
+    translate_to_setpoint,
 )
 from sim.autopilot.core import Px4Autopilot  # noqa: E402
 from sim.autopilot.runner import AutopilotRunner  # noqa: E402
@@ -166,6 +167,32 @@ def test_px4_modes_both_ways(main: str, sub: str | None, mode: FlightMode) -> No
 def test_ardupilot_modes_both_ways(vehicle_type: int, number: int, mode: FlightMode) -> None:
     assert decode_mode(AutopilotKind.ARDUPILOT, vehicle_type, number) is mode
     assert mode_command_params(AutopilotKind.ARDUPILOT, vehicle_type, mode)[1] == number
+
+
+def test_setpoint_type_mask_and_frames() -> None:
+    # Oracle: the POSITION_TARGET_TYPEMASK bits of the MAVLink XML (as pymavlink generated
+    # them) and the NED swap by hand: ENU (1, 2, 3) is NED (2, 1, -3); yaw ENU 0 (east) is
+    # NED pi/2.
+    m = mavutil.mavlink
+    f = translate_to_setpoint((1.0, 2.0, 3.0), None, 0.0)
+    ignored = (
+        m.POSITION_TARGET_TYPEMASK_VX_IGNORE
+        | m.POSITION_TARGET_TYPEMASK_VY_IGNORE
+        | m.POSITION_TARGET_TYPEMASK_VZ_IGNORE
+        | m.POSITION_TARGET_TYPEMASK_AX_IGNORE
+        | m.POSITION_TARGET_TYPEMASK_AY_IGNORE
+        | m.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+        | m.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+    )
+    assert f.type_mask == ignored
+    assert f.position_ned_m == (2.0, 1.0, -3.0) and f.yaw_ned_rad == pytest.approx(math.pi / 2)
+    g = translate_to_setpoint(None, (0.5, 0.0, -1.0), None)
+    assert g.type_mask & m.POSITION_TARGET_TYPEMASK_X_IGNORE
+    assert g.type_mask & m.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+    assert not g.type_mask & m.POSITION_TARGET_TYPEMASK_VX_IGNORE
+    assert g.velocity_ned_mps == (0.0, 0.5, 1.0)
+    with pytest.raises(ValueError):
+        translate_to_setpoint(None, None, 1.0)
 
 
 # -- against hand-made ArduPilot heartbeats ----------------------------------------------------

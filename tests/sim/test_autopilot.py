@@ -410,6 +410,29 @@ def test_signing_accepts_only_the_right_key(peer_key: bytes | None, accepted: bo
         b.close()
 
 
+def test_kinematic_vehicle_first_order_response() -> None:
+    # A constant velocity setpoint from rest: v(t) = v_c (1 - exp(-t / tau)) in closed form,
+    # and p(t) = sum of v dt (explicit Euler on the exact velocity samples). Exact to rounding.
+    from sim.autopilot.vehicle import InnerSetpoint
+
+    tau, dt = 0.3, 0.01
+    v = KinematicVehicle((0.0, 0.0, 5.0), tau_s=tau)
+    sp = InnerSetpoint(True, velocity_enu_mps=(1.0, -0.5, 0.0))
+    x = 0.0
+    for k in range(1, 101):
+        v.step(dt, sp)
+        want = 1.0 - math.exp(-k * dt / tau)
+        x += want * dt
+        assert v.state().velocity_enu_mps[0] == pytest.approx(want, abs=1e-12)
+        assert v.state().velocity_enu_mps[1] == pytest.approx(-0.5 * want, abs=1e-12)
+    assert v.state().position_enu_m[0] == pytest.approx(x, abs=1e-12)
+    # The ground stops a descent: z never below 0, and on_ground once there (5 m at 1 m/s
+    # plus the lag: 8 s is ample).
+    for _ in range(800):
+        v.step(dt, InnerSetpoint(True, velocity_enu_mps=(0.0, 0.0, -1.0)))
+    assert v.state().position_enu_m[2] == 0.0 and v.state().on_ground
+
+
 def test_unmodified_mavsdk_flies_the_emulator() -> None:
     # MAVSDK (the `mavsdk` wheel's own C++ library, unmodified) as the peer: discover, health,
     # arm, takeoff, offboard to a NED target, stop, land. Every step checks its effect on the
