@@ -1,6 +1,8 @@
 """Unmodified MAVSDK (the `mavsdk` wheel's bundled C++ library) flies the PX4 emulator.
 
 Run: PYTHONPATH=$PWD python tests/bench/bench_mavsdk_emulator.py [--port 14540] [--speedup 1]
+(tests/sim/test_autopilot.py runs it in a subprocess: MAVSDK's C++ threads can crash the
+interpreter when the autopilot misbehaves, and a test must fail then, not kill the run.)
 It connects on udpin://0.0.0.0:PORT, arms, takes off, flies an offboard position setpoint,
 lands, and prints each step's result and the vehicle's state with the simulated time.
 Not collected by pytest (bench_*). Exit status 0 only if every step did what it should.
@@ -110,8 +112,12 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--port", type=int, default=14540)
     parser.add_argument("--speedup", type=float, default=1.0)
+    parser.add_argument(
+        "--ephemeral", action="store_true", help="emulator's own ports chosen by the OS"
+    )
     args = parser.parse_args()
-    results = fly(args.port, args.speedup)
+    ports = SitlPorts(0, args.port, 0, args.port + 10) if args.ephemeral else None
+    results = fly(args.port, args.speedup, ports)
     for name, ok, detail in results:
         print(f"{'OK  ' if ok else 'FAIL'} {name:20s} {detail}")
     return 0 if results and all(ok for _, ok, _ in results) else 1

@@ -13,7 +13,10 @@ import math
 import os
 import socket
 import struct
+import subprocess
+import sys
 from collections.abc import Callable
+from pathlib import Path
 
 import pytest
 
@@ -435,12 +438,28 @@ def test_kinematic_vehicle_first_order_response() -> None:
 
 def test_unmodified_mavsdk_flies_the_emulator() -> None:
     # MAVSDK (the `mavsdk` wheel's own C++ library, unmodified) as the peer: discover, health,
-    # arm, takeoff, offboard to a NED target, stop, land. Every step checks its effect on the
-    # emulated vehicle (see tests/bench/bench_mavsdk_emulator.py).
+    # arm, takeoff, offboard to a NED target, stop, land; each step checks its effect on the
+    # emulated vehicle (tests/bench/bench_mavsdk_emulator.py). In a subprocess: a crash in
+    # MAVSDK's threads must fail this test, not the whole run.
     pytest.importorskip("mavsdk")
-    from tests.bench.bench_mavsdk_emulator import fly
-
-    port = free_udp_port()
-    results = fly(port, speedup=4.0, ports=SitlPorts(0, port, 0, free_udp_port()))
-    failed = [(name, detail) for name, ok, detail in results if not ok]
-    assert len(results) == 9 and not failed
+    root = Path(__file__).resolve().parents[2]
+    script = root / "tests" / "bench" / "bench_mavsdk_emulator.py"
+    run = subprocess.run(
+        [
+            sys.executable,
+            str(script),
+            "--port",
+            str(free_udp_port()),
+            "--speedup",
+            "4",
+            "--ephemeral",
+        ],
+        cwd=root,
+        env={**os.environ, "PYTHONPATH": str(root)},
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    lines = [ln for ln in run.stdout.splitlines() if ln.startswith(("OK", "FAIL"))]
+    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
+    assert len(lines) == 9 and all(ln.startswith("OK") for ln in lines)
