@@ -64,8 +64,9 @@ class Bench:
         start = kw.pop("start_enu_m", (0.0, 0.0, 0.0))
         self.vehicle = KinematicVehicle(start)
         self.ap = Px4Autopilot(ORIGIN, **kw)
+        self.gcs_port = free_udp_port()
         self.endpoint = Px4UdpEndpoint(
-            self.ap, SitlPorts(0, port, 0, free_udp_port()), signing_key=key
+            self.ap, SitlPorts(0, port, 0, self.gcs_port), signing_key=key
         )
         self.now_s = 0.0
         self.received: list = []
@@ -463,3 +464,36 @@ def test_unmodified_mavsdk_flies_the_emulator() -> None:
     lines = [ln for ln in run.stdout.splitlines() if ln.startswith(("OK", "FAIL"))]
     assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
     assert len(lines) == 9 and all(ln.startswith("OK") for ln in lines)
+
+
+def test_ground_station_channel_gets_telemetry_and_its_own_acks() -> None:
+    # Two peers at once, as in PX4 SITL: the offboard API on one port, a ground station on the
+    # other. Both get heartbeats; an ack goes back only to the channel that sent the command.
+    b = Bench()
+    gcs_port = b.gcs_port
+    gcs = mavutil.mavlink_connection(
+        f"udpin:127.0.0.1:{gcs_port}", source_system=254, source_component=190, dialect="common"
+    )
+    try:
+        got: list = []
+
+        def drain_gcs() -> None:
+            for _ in range(1000):
+                m = gcs.recv_match(blocking=False)
+                if m is None:
+                    return
+                got.append(m)
+
+        b.step(60, drain_gcs)  # 1.2 s: at least one 1 Hz heartbeat
+        assert any(m.get_type() == "HEARTBEAT" for m in got)
+        gcs.mav.command_long_send(
+            1, 1, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0
+        )
+        b.received.clear()
+        b.step(5, drain_gcs)
+        assert b.ap.armed
+        assert any(m.get_type() == "COMMAND_ACK" and m.result == 0 for m in got)
+        assert not any(m.get_type() == "COMMAND_ACK" for m in b.received)
+    finally:
+        gcs.close()
+        b.close()
