@@ -247,6 +247,13 @@ def test_ardupilot_is_recognised_and_commanded_by_its_numbers(
         set_modes = [c for c in fake.commands if c.command == 176]
         want = land_number if land_number is not None else ROVER["RTL"]
         assert set_modes and set_modes[-1].param1 == 1 and set_modes[-1].param2 == want
+        if land_number is not None:
+            # ArduPilot Copter takes off in GUIDED with a relative altitude in param7.
+            n0 = len(fake.commands)
+            link.takeoff(5.0)
+            sent = [(c.command, c.param2, c.param7) for c in fake.commands[n0:]]
+            assert sent[0][:2] == (176, COPTER["GUIDED"]) and sent[1][0] == 22
+            assert sent[1][2] == 5.0
     finally:
         fake.stop.set()
         fake.join(timeout=2)
