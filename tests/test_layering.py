@@ -22,6 +22,9 @@ PURE_PACKAGES = [
     "agent/estimation",
     "central/assignment",
     "sim/vehicles",
+    "sim/targets",
+    "central/tracking",
+    "central/surveillance",
 ]
 NODE_MODULES = ["agent/node.py", "central/node.py", "sim/node.py", "sim/monitor.py"]
 TRANSPORT = {"zenoh", "pymavlink"}
