@@ -1,1 +1,1 @@
-"""Surveillance by the idle units: area division and the reactions to a new target (paper II.C.4)."""
+"""Surveillance by the idle units: area division, patrol reactions (paper II.C.4)."""
