@@ -1,0 +1,150 @@
+"""Patrol of one surveillance zone (paper section II.C.4): a closed coverage loop that, flown
+over and over, keeps every free cell of the zone within the sensor's footprint.
+
+Construction (boustrophedon, then repair):
+1. The traversable cells are the zone's cells free in the planning map (grid.inflated).
+2. Lanes are grid rows spaced ``lane_fraction * 2 r`` apart (r = sensor_radius_m: a straight
+   lane sees a strip of half-width r, so lanes up to 2 r apart leave no gap; the fraction
+   keeps a margin for the grid). Each lane's runs of traversable cells give two waypoints,
+   its ends; lanes are visited bottom to top, alternating direction.
+3. Consecutive waypoints (and the last back to the first) are joined by shortest paths
+   (agent.planning.astar.plan_path) on a map where the cells outside the zone are blocked,
+   so the patrol stays in its zone; a leg that cannot be planned there is planned on the full
+   map.
+4. Repair: the loop is rasterised (samples every cell_m / 2), and the zone cells farther than
+   r from it (scipy.ndimage.distance_transform_edt) are covered by extra waypoints: for each
+   uncovered cell in turn, its nearest traversable cell (if within r) becomes a waypoint,
+   inserted where it lengthens the loop least (straight-line estimate), and the cells within
+   r of it are taken as covered. Up to ``repair_rounds`` rounds; zone cells with no
+   traversable cell within r cannot be seen from the loop and are counted in
+   ``uncovered_cells``.
+
+World frame x/y in metres; cells (row, col) as in agent/planning/grid.py.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from agent.planning.astar import PlanStatus, plan_path
+from agent.planning.grid import OccupancyGrid
+
+# Sampling of the loop when it is rasterised, in cells.
+_SAMPLE_CELLS = 0.5
+
+
+@dataclass(frozen=True)
+class CoveragePath:
+    """waypoints_xy (K, 2): the loop's waypoints in visit order (m); path_xy (M, 2): the closed
+    polyline through them, path_xy[0] == path_xy[-1]; length_m: one loop (m);
+    uncovered_cells: zone cells farther than the sensor radius from the loop."""
+
+    waypoints_xy: np.ndarray
+    path_xy: np.ndarray
+    length_m: float
+    uncovered_cells: int
+
+
+def _lane_waypoints(traversable: np.ndarray, lane_step_cells: int) -> list[tuple[int, int]]:
+    rows = np.flatnonzero(traversable.any(axis=1))
+    if rows.size == 0:
+        return []
+    first = rows[0] + min(lane_step_cells // 2, rows[-1] - rows[0])
+    waypoints: list[tuple[int, int]] = []
+    for lane, row in enumerate(range(int(first), int(rows[-1]) + 1, lane_step_cells)):
+        line = np.concatenate([[False], traversable[row], [False]]).astype(np.int8)
+        edges = np.flatnonzero(np.diff(line))
+        runs = [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+        ends = [(row, c) for a, b in runs for c in ((a, b) if a != b else (a,))]
+        waypoints.extend(reversed(ends) if lane % 2 else ends)
+    return waypoints
+
+
+def _rasterise(path_xy: np.ndarray, grid: OccupancyGrid) -> np.ndarray:
+    spec = grid.spec
+    mask = np.zeros((spec.rows, spec.cols), dtype=bool)
+    for a, b in zip(path_xy[:-1], path_xy[1:], strict=True):
+        steps = max(1, math.ceil(np.hypot(*(b - a)) / (_SAMPLE_CELLS * spec.cell_m)))
+        t = np.linspace(0.0, 1.0, steps + 1)[:, None]
+        pts = a + t * (b - a)
+        cols = np.floor((pts[:, 0] - spec.origin_x_m) / spec.cell_m).astype(int)
+        rows = np.floor((pts[:, 1] - spec.origin_y_m) / spec.cell_m).astype(int)
+        ok = (rows >= 0) & (rows < spec.rows) & (cols >= 0) & (cols < spec.cols)
+        mask[rows[ok], cols[ok]] = True
+    return mask
+
+
+def _loop(grid: OccupancyGrid, zone_grid: OccupancyGrid, points: list[tuple[float, float]]):
+    """Closed polyline through the points, legs planned in the zone (else on the full map)."""
+    if len(points) == 1:
+        return np.array([points[0], points[0]])
+    pieces = [np.array([points[0]])]
+    for a, b in zip(points, points[1:] + points[:1], strict=True):
+        leg = plan_path(zone_grid, a, b)
+        if leg.status is not PlanStatus.OK:
+            leg = plan_path(grid, a, b)
+        pieces.append(leg.points_xy[1:] if leg.status is PlanStatus.OK else np.array([b]))
+    return np.vstack(pieces)
+
+
+def _cheapest_insertion(points: list[tuple[float, float]], new: tuple[float, float]) -> int:
+    if len(points) < 2:
+        return len(points)
+    p = np.array(points)
+    q = np.roll(p, -1, axis=0)
+    extra = np.hypot(*(p - new).T) + np.hypot(*(q - new).T) - np.hypot(*(q - p).T)
+    return int(np.argmin(extra)) + 1
+
+
+def coverage_path(
+    grid: OccupancyGrid,
+    zone: np.ndarray,
+    sensor_radius_m: float,
+    lane_fraction: float = 0.9,
+    repair_rounds: int = 3,
+) -> CoveragePath:
+    """The patrol loop of a zone (bool (rows, cols), True in the zone) for a sensor that sees
+    a disc of sensor_radius_m (m) around the vehicle."""
+    spec = grid.spec
+    zone = np.asarray(zone, dtype=bool) & ~grid.blocked
+    traversable = zone & ~grid.inflated
+    if not traversable.any():
+        return CoveragePath(np.zeros((0, 2)), np.zeros((0, 2)), 0.0, int(zone.sum()))
+    zone_grid = OccupancyGrid(spec=spec, blocked=grid.blocked, inflated=grid.inflated | ~zone)
+    step = max(1, math.floor(lane_fraction * 2.0 * sensor_radius_m / spec.cell_m))
+    points = [spec.cell_to_world(r, c) for r, c in _lane_waypoints(traversable, step)]
+    radius_cells = sensor_radius_m / spec.cell_m
+    # For each cell, the nearest traversable cell (indices) and the distance to it (cells).
+    reach, nearest = ndimage.distance_transform_edt(~traversable, return_indices=True)
+    path = _loop(grid, zone_grid, points)
+    for _ in range(repair_rounds):
+        fixable = _uncovered(path, grid, zone, radius_cells) & (reach <= radius_cells)
+        if not fixable.any():
+            break
+        span = math.ceil(radius_cells)
+        for row, col in np.argwhere(fixable):
+            if not fixable[row, col]:
+                continue
+            wr, wc = int(nearest[0][row, col]), int(nearest[1][row, col])
+            # The new waypoint sees the cells within r of it.
+            r0, c0 = max(0, wr - span), max(0, wc - span)
+            window = fixable[r0 : wr + span + 1, c0 : wc + span + 1]
+            d_row, d_col = np.indices(window.shape)
+            window &= np.hypot(d_row + r0 - wr, d_col + c0 - wc) > radius_cells
+            new = spec.cell_to_world(wr, wc)
+            points.insert(_cheapest_insertion(points, new), new)
+        path = _loop(grid, zone_grid, points)
+    uncovered = _uncovered(path, grid, zone, radius_cells)
+    length = float(np.sum(np.hypot(*np.diff(path, axis=0).T)))
+    return CoveragePath(np.array(points), path, length, int(uncovered.sum()))
+
+
+def _uncovered(
+    path_xy: np.ndarray, grid: OccupancyGrid, zone: np.ndarray, radius_cells: float
+) -> np.ndarray:
+    """Zone cells whose centre is farther than radius_cells from every cell the loop crosses."""
+    return zone & (ndimage.distance_transform_edt(~_rasterise(path_xy, grid)) > radius_cells)
