@@ -1,1 +1,1 @@
-"""Multi-target tracking on the vehicles' sightings: a constant-velocity Kalman filter per target."""
+"""Multi-target tracking on the sightings: a constant-velocity Kalman filter per target."""
