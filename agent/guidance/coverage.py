@@ -78,7 +78,9 @@ def _rasterise(path_xy: np.ndarray, grid: OccupancyGrid) -> np.ndarray:
     return mask
 
 
-def _loop(grid: OccupancyGrid, zone_grid: OccupancyGrid, points: list[tuple[float, float]]):
+def _loop(
+    grid: OccupancyGrid, zone_grid: OccupancyGrid, points: list[tuple[float, float]]
+) -> np.ndarray:
     """Closed polyline through the points, legs planned in the zone (else on the full map)."""
     if len(points) == 1:
         return np.array([points[0], points[0]])

@@ -117,6 +117,20 @@ def _ratio(areas: np.ndarray) -> float:
     return math.inf if areas.min() == 0 else float(areas.max() / areas.min())
 
 
+def _nearest_seed_labels(
+    graph: csr_matrix, shape: tuple[int, int], seeds: Sequence[tuple[int, int]]
+) -> np.ndarray:
+    """Plain geodesic Voronoi labels (index into seeds, -1 unreached) by one multi-source
+    Dijkstra: what a Lloyd step needs, several times cheaper than a Dijkstra per seed."""
+    nodes = [row * shape[1] + col for row, col in seeds]
+    _, _, sources = dijkstra(
+        graph, directed=True, indices=nodes, min_only=True, return_predecessors=True
+    )
+    seed_index = np.full(shape[0] * shape[1], -1, dtype=np.intp)
+    seed_index[nodes] = np.arange(len(nodes))
+    return np.where(sources >= 0, seed_index[np.maximum(sources, 0)], -1).reshape(shape)
+
+
 def _relocated_seeds(labels: np.ndarray, n: int) -> list[tuple[int, int]]:
     """Per zone, its cell nearest (Euclidean, in cells) to the zone's centroid."""
     seeds = []
@@ -190,16 +204,15 @@ def divide_area(
     graph = grid_graph(free, cell_m) if graph is None else graph
     n = len(unit_cells)
     seeds = [(int(r), int(c)) for r, c in unit_cells]
-    distances = geodesic_distances_m(graph, free.shape, seeds)
     for _ in range(relocations):
-        _, labels, areas, _, _ = _balance(distances, cell_m, math.inf, 0)
-        if areas.min() == 0:
+        labels = _nearest_seed_labels(graph, free.shape, seeds)
+        if len(np.unique(labels[labels >= 0])) < n:
             break
         moved = _relocated_seeds(labels, n)
         if moved == seeds:
             break
         seeds = moved
-        distances = geodesic_distances_m(graph, free.shape, seeds)
+    distances = geodesic_distances_m(graph, free.shape, seeds)
     ratio, labels, areas, weights, iterations = _balance(
         distances, cell_m, balance_tolerance, max_iterations
     )
