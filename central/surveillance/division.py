@@ -117,6 +117,29 @@ def _ratio(areas: np.ndarray) -> float:
     return math.inf if areas.min() == 0 else float(areas.max() / areas.min())
 
 
+def _distinct_free_cells(
+    free: np.ndarray, unit_cells: Sequence[tuple[int, int]]
+) -> list[tuple[int, int]]:
+    """Each unit's cell, or when it is blocked or already taken by an earlier unit, the
+    nearest free cell not taken (Euclidean in cells, first in row-major order on ties)."""
+    if not free.any() or len(unit_cells) > int(free.sum()):
+        raise ValueError("fewer free cells than units")
+    taken: set[tuple[int, int]] = set()
+    out = []
+    free_cells = np.argwhere(free)
+    for row, col in unit_cells:
+        cell = (int(row), int(col))
+        inside = 0 <= cell[0] < free.shape[0] and 0 <= cell[1] < free.shape[1]
+        if not (inside and free[cell]) or cell in taken:
+            order = np.argsort(((free_cells - np.array(cell)) ** 2).sum(axis=1), kind="stable")
+            cell = next(
+                (int(r), int(c)) for r, c in free_cells[order] if (int(r), int(c)) not in taken
+            )
+        taken.add(cell)
+        out.append(cell)
+    return out
+
+
 def _nearest_seed_labels(
     graph: csr_matrix, shape: tuple[int, int], seeds: Sequence[tuple[int, int]]
 ) -> np.ndarray:
@@ -189,7 +212,9 @@ def divide_area(
     max_iterations: int = 200,
     relocations: int = 4,
 ) -> Division:
-    """Zones of the free cells for the units at unit_cells (row, col), each a free cell.
+    """Zones of the free cells for the units at unit_cells (row, col). A unit on a blocked
+    cell (noise), or on the cell of an earlier unit, starts from the nearest free cell not
+    taken, so that no two seeds coincide (two coinciding seeds could not be balanced).
 
     graph: grid_graph(free, cell_m), passed in to reuse it across calls on the same map.
     relocations: geodesic Lloyd steps on the seeds before balancing (0: the units are the
@@ -198,12 +223,10 @@ def divide_area(
     free = np.asarray(free, dtype=bool)
     if not unit_cells:
         raise ValueError("need at least one unit")
-    for cell in unit_cells:
-        if not free[cell]:
-            raise ValueError(f"unit cell {cell} is not free")
     graph = grid_graph(free, cell_m) if graph is None else graph
     n = len(unit_cells)
-    seeds = [(int(r), int(c)) for r, c in unit_cells]
+    starts = _distinct_free_cells(free, unit_cells)
+    seeds = list(starts)
     for _ in range(relocations):
         labels = _nearest_seed_labels(graph, free.shape, seeds)
         if len(np.unique(labels[labels >= 0])) < n:
@@ -217,7 +240,7 @@ def divide_area(
         distances, cell_m, balance_tolerance, max_iterations
     )
     # Zones to units: the assignment of least total path length from unit to seed.
-    cost = np.array([[distances[j][cell] for j in range(n)] for cell in unit_cells])
+    cost = np.array([[distances[j][cell] for j in range(n)] for cell in starts])
     cost = np.where(np.isfinite(cost), cost, 1e12)
     units, zones = linear_sum_assignment(cost)
     unit_of_zone = np.empty(n, dtype=np.intp)

@@ -97,3 +97,12 @@ def test_a_wall_makes_it_differ_from_a_straight_line_voronoi() -> None:
     assert not np.any((plain.labels == 1) & left_of_wall & (ys < 15.0))
     # Where paths match straight lines (right of the wall and low), both give B.
     assert np.all(plain.labels[free & (xs > 10.8) & (ys < 10.0)] == 1)
+
+
+def test_units_on_one_cell_or_in_a_block_still_get_balanced_zones() -> None:
+    inside_block = SPEC.world_to_cell(5.0, 5.0)  # in the block [3, 10] x [3, 10]
+    corner = SPEC.world_to_cell(1.0, 1.0)
+    division = divide_area(FREE, [corner, corner, inside_block], CELL_M)
+    assert np.all(division.labels[FREE] >= 0)
+    assert division.balance_ratio <= 1.10
+    assert len(set(division.seed_cells)) == 3
