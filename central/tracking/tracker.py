@@ -19,7 +19,10 @@ Mahalanobis distance d^2 = y^T S^-1 y to each track predicted to its stamp must 
 chi-square quantile of ``gate_probability`` with 2 dof (9.21 for 0.99); the sightings of one
 sensor at one stamp (a sensor sees a target at most once) are matched to tracks by the
 assignment of least total d^2 (scipy.optimize.linear_sum_assignment). An unmatched sighting
-starts a tentative track.
+starts a tentative track, unless it lies within the wider birth gate of a track (chi-square
+quantile of ``birth_gate_probability``, 0.9999: d^2 <= 18.4): a consistent filter gates out 1 %
+of its own target's fixes, and each would otherwise seed a duplicate track; those are counted
+(``suppressed``) and dropped.
 
 Lifecycle (defaults): TENTATIVE at birth; CONFIRMED once ``confirm_hits`` (M = 3) of its
 first ``confirm_window`` (N = 5) scans (calls of ``step``, its birth scan included) had a
@@ -77,7 +80,8 @@ class SightingLike(Protocol):
 @dataclass(frozen=True)
 class TrackerParams:
     """accel_psd_m2ps3: q of the CV model; init_speed_std_mps: prior velocity std at birth;
-    confirm_hits M of confirm_window N scans; lost_after_s T; gate_probability; reorder_window_s."""
+    confirm_hits M of confirm_window N scans; lost_after_s T; gate_probability (association);
+    birth_gate_probability (no new track this close to one); reorder_window_s."""
 
     accel_psd_m2ps3: float = 0.5
     init_speed_std_mps: float = 2.0
@@ -85,6 +89,7 @@ class TrackerParams:
     confirm_window: int = 5
     lost_after_s: float = 3.0
     gate_probability: float = 0.99
+    birth_gate_probability: float = 0.9999
     reorder_window_s: float = 2.0
 
 
@@ -197,18 +202,21 @@ class _Track:
 class MultiTargetTracker:
     """Tracks of all targets; feed it every scan's sightings with step().
 
-    Counters: dropped_late (sightings older than the reorder window), started, deleted, lost.
+    Counters: dropped_late (sightings older than the reorder window), started, deleted, lost,
+    suppressed (unmatched sightings inside a track's birth gate).
     """
 
     def __init__(self, params: TrackerParams | None = None) -> None:
         self.params = params or TrackerParams()
         self._gate = float(chi2.ppf(self.params.gate_probability, df=2))
+        self._birth_gate = float(chi2.ppf(self.params.birth_gate_probability, df=2))
         self._tracks: dict[int, _Track] = {}
         self._ids = itertools.count(1)
         self.dropped_late = 0
         self.started = 0
         self.deleted = 0
         self.lost = 0
+        self.suppressed = 0
 
     def step(self, sightings: Iterable[SightingLike], now_s: float) -> list[TrackEstimate]:
         """One scan: sightings (any order, any vehicles) up to now_s (s). Returns every track
@@ -250,22 +258,25 @@ class MultiTargetTracker:
             for t in self._tracks.values()
             if t.target_id is None and t.status is not TrackStatus.LOST
         ]
-        cost = np.full((len(group), len(tracks)), _FORBIDDEN)
+        near = np.full((len(group), len(tracks)), np.inf)
         q = self.params.accel_psd_m2ps3
         for j, track in enumerate(tracks):
             for i, s in enumerate(group):
                 predicted = track.state_at(s.stamp_s, q)
-                d2 = cv_filter.mahalanobis_sq(predicted, (s.x_m, s.y_m), s.noise_std_m)
-                if d2 <= self._gate:
-                    cost[i, j] = d2
+                near[i, j] = cv_filter.mahalanobis_sq(predicted, (s.x_m, s.y_m), s.noise_std_m)
+        cost = np.where(near <= self._gate, near, _FORBIDDEN)
         matched = set()
         if tracks:
             for i, j in zip(*linear_sum_assignment(cost), strict=True):
-                if cost[i, j] < _FORBIDDEN:
+                if cost[i, j] <= self._gate:
                     self._add(tracks[j], group[i])
                     matched.add(int(i))
         for i, s in enumerate(group):
-            if i not in matched:
+            if i in matched:
+                continue
+            if (near[i] <= self._birth_gate).any():
+                self.suppressed += 1  # an outlier of an existing track, not a new target
+            else:
                 self._start(s)
 
     def _lifecycle(self, now_s: float) -> list[TrackEstimate]:

@@ -1,6 +1,7 @@
 """Tracker: velocity against a closed-form constant-velocity truth, NEES/NIS consistency over
 Monte-Carlo runs (chi-square bounds), the M-of-N / lost lifecycle, out-of-order sightings,
-gating association without ids, and fusion of two vehicles."""
+gating association without ids, fusion of two vehicles, and a free agent seen anonymously by
+two quadrotors."""
 
 from __future__ import annotations
 
@@ -13,6 +14,8 @@ from scipy import stats
 
 from central.tracking import cv_filter
 from central.tracking.tracker import MultiTargetTracker, TrackerParams, TrackStatus
+from sim.targets.detection import DownwardSensor, detect_downward
+from sim.targets.free_agent import BoxWorld, FreeAgentParams, FreeAgentState, step
 
 
 @dataclass(frozen=True)
@@ -170,3 +173,37 @@ def test_two_vehicles_fuse_into_one_track_with_smaller_variance() -> None:
     (b,) = out
     assert b.covariance[0, 0] < a.covariance[0, 0] and b.covariance[1, 1] < a.covariance[1, 1]
     assert b.hits == 80
+
+
+def test_tracks_a_free_agent_seen_anonymously_by_two_quadrotors() -> None:
+    world = BoxWorld.from_boxes(30.0, 30.0, [(10.0, 10.0, 20.0, 20.0)])
+    agent_params = FreeAgentParams()
+    rng = np.random.default_rng(12)
+    agent = FreeAgentState(target_id=1, x_m=5.0, y_m=5.0, yaw_rad=0.0)
+    sensor = DownwardSensor(half_angle_rad=math.radians(45.0), noise_std_m=0.2, report_ids=False)
+    tracker = MultiTargetTracker()
+    pos_err, speed_err, velocity_var = [], [], []
+    for k in range(600):  # 60 s at 10 Hz
+        t = 0.1 * k
+        agent = step(agent, agent_params, 0.1, rng, world)
+        truth = [(1, agent.x_m, agent.y_m)]
+        # Two quadrotors at 30 m over opposite corners, footprints of 30 m: both see it,
+        # the second 50 ms later.
+        fixes = detect_downward(1, (0.0, 0.0, 30.0), truth, sensor, t, rng)
+        fixes += detect_downward(2, (30.0, 30.0, 30.0), truth, sensor, t + 0.05, rng)
+        out = tracker.step(fixes, t + 0.05)
+        if k >= 100:  # after 10 s of settling
+            (track,) = [e for e in out if e.status is TrackStatus.CONFIRMED]
+            # Compare at the track's stamp (the second fix, 50 ms after the agent's pose).
+            x = agent.x_m + agent.speed_mps * math.cos(agent.yaw_rad) * 0.05
+            y = agent.y_m + agent.speed_mps * math.sin(agent.yaw_rad) * 0.05
+            pos_err.append(math.hypot(track.x_m - x, track.y_m - y))
+            speed_err.append(track.speed_mps - agent.speed_mps)
+            velocity_var.append(track.covariance[1, 1] + track.covariance[3, 3])
+    # Requirement: the fused track beats one raw fix (RMS 0.2 * sqrt(2) = 0.28 m; measured
+    # 0.14 m). V_free for eq. 3: |speed error| <= |velocity error|, whose mean square is
+    # P_vx + P_vy if the filter is consistent on this manoeuvring target (measured: 0.21 m/s
+    # RMS against a bound of 0.59 m/s).
+    assert math.sqrt(np.mean(np.square(pos_err))) < 0.2 * math.sqrt(2)
+    assert math.sqrt(np.mean(np.square(speed_err))) < math.sqrt(np.mean(velocity_var))
+    assert tracker.started == 1  # one target, one track: every anonymous fix associated
