@@ -2,7 +2,8 @@
 over and over, keeps every free cell of the zone within the sensor's footprint.
 
 Construction (boustrophedon, then repair):
-1. The traversable cells are the zone's cells free in the planning map (grid.inflated).
+1. The traversable cells are the zone's cells free in the planning map (grid.inflated), in
+   the connected part of that map that holds most of them (so every leg can be planned).
 2. Lanes are grid rows spaced ``lane_fraction * 2 r`` apart (r = sensor_radius_m: a straight
    lane sees a strip of half-width r, so lanes up to 2 r apart leave no gap; the fraction
    keeps a margin for the grid). Each lane's runs of traversable cells give two waypoints,
@@ -13,11 +14,12 @@ Construction (boustrophedon, then repair):
    map.
 4. Repair: the loop is rasterised (samples every cell_m / 2), and the zone cells farther than
    r from it (scipy.ndimage.distance_transform_edt) are covered by extra waypoints: for each
-   uncovered cell in turn, its nearest traversable cell (if within r) becomes a waypoint,
+   uncovered cell in turn, its nearest traversable cell (if within r; else the nearest free
+   cell of the same connected part outside the zone, if within r) becomes a waypoint,
    inserted where it lengthens the loop least (straight-line estimate), and the cells within
-   r of it are taken as covered. Up to ``repair_rounds`` rounds; zone cells with no
-   traversable cell within r cannot be seen from the loop and are counted in
-   ``uncovered_cells``.
+   r of it are taken as covered. Up to ``repair_rounds`` rounds; zone cells with no such
+   cell within r cannot be seen from the loop and are counted in ``uncovered_cells``.
+   A patrol may so step a little out of its zone, to see the zone's far corners.
 
 World frame x/y in metres; cells (row, col) as in agent/planning/grid.py.
 """
@@ -93,6 +95,16 @@ def _loop(
     return np.vstack(pieces)
 
 
+def _main_component(zone: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """The 8-connected component of the free map holding most of the zone's free cells."""
+    labels, count = ndimage.label(free, structure=np.ones((3, 3), dtype=bool))
+    if count == 0:
+        return np.zeros_like(free)
+    votes = np.bincount(labels[zone & free], minlength=count + 1)
+    votes[0] = 0
+    return np.asarray(labels == int(np.argmax(votes)), dtype=bool)
+
+
 def _cheapest_insertion(points: list[tuple[float, float]], new: tuple[float, float]) -> int:
     if len(points) < 2:
         return len(points)
@@ -113,7 +125,8 @@ def coverage_path(
     a disc of sensor_radius_m (m) around the vehicle."""
     spec = grid.spec
     zone = np.asarray(zone, dtype=bool) & ~grid.blocked
-    traversable = zone & ~grid.inflated
+    reachable = _main_component(zone, ~grid.inflated)
+    traversable = zone & reachable
     if not traversable.any():
         return CoveragePath(np.zeros((0, 2)), np.zeros((0, 2)), 0.0, int(zone.sum()))
     zone_grid = OccupancyGrid(spec=spec, blocked=grid.blocked, inflated=grid.inflated | ~zone)
@@ -122,6 +135,11 @@ def coverage_path(
     radius_cells = sensor_radius_m / spec.cell_m
     # For each cell, the nearest traversable cell (indices) and the distance to it (cells).
     reach, nearest = ndimage.distance_transform_edt(~traversable, return_indices=True)
+    # A zone corner seen from nowhere inside the zone may be seen from just outside it.
+    reach_out, nearest_out = ndimage.distance_transform_edt(~reachable, return_indices=True)
+    use_out = reach > radius_cells
+    reach = np.where(use_out, reach_out, reach)
+    nearest = np.where(use_out[None], nearest_out, nearest)
     path = _loop(grid, zone_grid, points)
     for _ in range(repair_rounds):
         fixable = _uncovered(path, grid, zone, radius_cells) & (reach <= radius_cells)

@@ -43,7 +43,7 @@ def _distance_to_path_m(path_xy: np.ndarray) -> np.ndarray:
     return d[np.ix_(centre, fine // 2 + fine * np.arange(SPEC.cols))]
 
 
-@pytest.mark.parametrize(("n_units", "radius_m"), [(4, 2.0), (2, 3.0)])
+@pytest.mark.parametrize(("n_units", "radius_m"), [(4, 2.0), (2, 3.0), (8, 3.0)])
 def test_every_free_cell_of_each_zone_is_seen_from_its_loop(n_units: int, radius_m: float):
     free = ~GRID.inflated
     cells = np.argwhere(free)
