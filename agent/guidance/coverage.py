@@ -1,25 +1,31 @@
 """Patrol of one surveillance zone (paper section II.C.4): a closed coverage loop that, flown
 over and over, keeps every free cell of the zone within the sensor's footprint.
 
-Construction (boustrophedon, then repair):
+Construction (lanes, an order, then repair):
 1. The traversable cells are the zone's cells free in the planning map (grid.inflated), in
    the connected part of that map that holds most of them (so every leg can be planned).
 2. Lanes are grid rows spaced ``lane_fraction * 2 r`` apart (r = sensor_radius_m: a straight
    lane sees a strip of half-width r, so lanes up to 2 r apart leave no gap; the fraction
    keeps a margin for the grid). Each lane's runs of traversable cells give two waypoints,
-   its ends; lanes are visited bottom to top, alternating direction.
-3. Consecutive waypoints (and the last back to the first) are joined by shortest paths
+   its ends.
+3. Two orders of the runs are tried, and the shorter planned loop kept: the boustrophedon
+   (lanes bottom to top, alternating direction) and a greedy nearest-run order (from the
+   current end, the run whose nearer end is closest in a straight line). Among blocks the
+   boustrophedon zig-zags around every block on every lane; the greedy order sweeps a street
+   before moving on.
+4. Consecutive waypoints (and the last back to the first) are joined by shortest paths
    (agent.planning.astar.plan_path) on a map where the cells outside the zone are blocked,
    so the patrol stays in its zone; a leg that cannot be planned there is planned on the full
    map.
-4. Repair: the loop is rasterised (samples every cell_m / 2), and the zone cells farther than
+5. Repair: the loop is rasterised (samples every cell_m / 2), and the zone cells farther than
    r from it (scipy.ndimage.distance_transform_edt) are covered by extra waypoints: for each
    uncovered cell in turn, its nearest traversable cell (if within r; else the nearest free
    cell of the same connected part outside the zone, if within r) becomes a waypoint,
-   inserted where it lengthens the loop least (straight-line estimate), and the cells within
-   r of it are taken as covered. Up to ``repair_rounds`` rounds; zone cells with no such
-   cell within r cannot be seen from the loop and are counted in ``uncovered_cells``.
-   A patrol may so step a little out of its zone, to see the zone's far corners.
+   visited as an out-and-back from the nearest waypoint (the old legs are kept, so coverage
+   only grows), and the cells within r of it are taken as covered. Up to ``repair_rounds``
+   rounds; zone cells with no such cell within r cannot be seen from the loop and are
+   counted in ``uncovered_cells``. A patrol may so step a little out of its zone, to see the
+   zone's far corners.
 
 World frame x/y in metres; cells (row, col) as in agent/planning/grid.py.
 """
@@ -51,19 +57,49 @@ class CoveragePath:
     uncovered_cells: int
 
 
-def _lane_waypoints(traversable: np.ndarray, lane_step_cells: int) -> list[tuple[int, int]]:
+def _lane_runs(traversable: np.ndarray, lane_step_cells: int) -> list[list[tuple[int, int]]]:
+    """Per lane, bottom to top, its runs of traversable cells, each as its end cells."""
     rows = np.flatnonzero(traversable.any(axis=1))
     if rows.size == 0:
         return []
     first = rows[0] + min(lane_step_cells // 2, rows[-1] - rows[0])
-    waypoints: list[tuple[int, int]] = []
-    for lane, row in enumerate(range(int(first), int(rows[-1]) + 1, lane_step_cells)):
+    runs: list[list[tuple[int, int]]] = []
+    for row in range(int(first), int(rows[-1]) + 1, lane_step_cells):
         line = np.concatenate([[False], traversable[row], [False]]).astype(np.int8)
         edges = np.flatnonzero(np.diff(line))
-        runs = [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2], strict=True)]
-        ends = [(row, c) for a, b in runs for c in ((a, b) if a != b else (a,))]
-        waypoints.extend(reversed(ends) if lane % 2 else ends)
-    return waypoints
+        for a, b in zip(edges[::2], edges[1::2], strict=True):
+            runs.append([(row, int(a))] if a == b - 1 else [(row, int(a)), (row, int(b) - 1)])
+    return runs
+
+
+def _boustrophedon(runs: list[list[tuple[int, int]]]) -> list[tuple[int, int]]:
+    """Lane by lane, alternating direction."""
+    out: list[tuple[int, int]] = []
+    lanes: dict[int, list[list[tuple[int, int]]]] = {}
+    for run in runs:
+        lanes.setdefault(run[0][0], []).append(run)
+    for k, row in enumerate(sorted(lanes)):
+        ends = [cell for run in lanes[row] for cell in run]
+        out.extend(reversed(ends) if k % 2 else ends)
+    return out
+
+
+def _nearest_run_order(runs: list[list[tuple[int, int]]]) -> list[tuple[int, int]]:
+    """Greedy: from the first run, always the run with the nearest end (straight line),
+    entered by that end."""
+    left = list(range(1, len(runs)))
+    out = list(runs[0]) if runs else []
+    while left:
+        here = np.array(out[-1])
+        best, flip, best_d = left[0], False, math.inf
+        for i in left:
+            for end, reverse in ((runs[i][0], False), (runs[i][-1], True)):
+                d = float(np.hypot(*(np.array(end) - here)))
+                if d < best_d:
+                    best, flip, best_d = i, reverse, d
+        left.remove(best)
+        out.extend(reversed(runs[best]) if flip else runs[best])
+    return out
 
 
 def _rasterise(path_xy: np.ndarray, grid: OccupancyGrid) -> np.ndarray:
@@ -105,13 +141,11 @@ def _main_component(zone: np.ndarray, free: np.ndarray) -> np.ndarray:
     return np.asarray(labels == int(np.argmax(votes)), dtype=bool)
 
 
-def _cheapest_insertion(points: list[tuple[float, float]], new: tuple[float, float]) -> int:
-    if len(points) < 2:
-        return len(points)
-    p = np.array(points)
-    q = np.roll(p, -1, axis=0)
-    extra = np.hypot(*(p - new).T) + np.hypot(*(q - new).T) - np.hypot(*(q - p).T)
-    return int(np.argmin(extra)) + 1
+def _insert_detour(points: list[tuple[float, float]], new: tuple[float, float]) -> None:
+    """Visit new as an out-and-back from the nearest waypoint (straight line): A -> new -> A
+    before A's old leg, which is kept, so the loop only gains coverage."""
+    k = int(np.argmin(np.hypot(*(np.array(points) - new).T)))
+    points[k + 1 : k + 1] = [new, points[k]]
 
 
 def coverage_path(
@@ -131,7 +165,13 @@ def coverage_path(
         return CoveragePath(np.zeros((0, 2)), np.zeros((0, 2)), 0.0, int(zone.sum()))
     zone_grid = OccupancyGrid(spec=spec, blocked=grid.blocked, inflated=grid.inflated | ~zone)
     step = max(1, math.floor(lane_fraction * 2.0 * sensor_radius_m / spec.cell_m))
-    points = [spec.cell_to_world(r, c) for r, c in _lane_waypoints(traversable, step)]
+    runs = _lane_runs(traversable, step)
+    orders = [_boustrophedon(runs), _nearest_run_order(runs)]
+    loops = [
+        (_loop(grid, zone_grid, pts), pts)
+        for pts in ([spec.cell_to_world(r, c) for r, c in cells] for cells in orders)
+    ]
+    path, points = min(loops, key=lambda lp: float(np.sum(np.hypot(*np.diff(lp[0], axis=0).T))))
     radius_cells = sensor_radius_m / spec.cell_m
     # For each cell, the nearest traversable cell (indices) and the distance to it (cells).
     reach, nearest = ndimage.distance_transform_edt(~traversable, return_indices=True)
@@ -140,7 +180,6 @@ def coverage_path(
     use_out = reach > radius_cells
     reach = np.where(use_out, reach_out, reach)
     nearest = np.where(use_out[None], nearest_out, nearest)
-    path = _loop(grid, zone_grid, points)
     for _ in range(repair_rounds):
         fixable = _uncovered(path, grid, zone, radius_cells) & (reach <= radius_cells)
         if not fixable.any():
@@ -156,7 +195,7 @@ def coverage_path(
             d_row, d_col = np.indices(window.shape)
             window &= np.hypot(d_row + r0 - wr, d_col + c0 - wc) > radius_cells
             new = spec.cell_to_world(wr, wc)
-            points.insert(_cheapest_insertion(points, new), new)
+            _insert_detour(points, new)
         path = _loop(grid, zone_grid, points)
     uncovered = _uncovered(path, grid, zone, radius_cells)
     length = float(np.sum(np.hypot(*np.diff(path, axis=0).T)))

@@ -52,7 +52,9 @@ def test_every_free_cell_of_each_zone_is_seen_from_its_loop(n_units: int, radius
     division = divide_area(~GRID.blocked, units, CELL_M)
     for unit in range(n_units):
         zone = division.labels == unit
-        loop = coverage_path(GRID, zone, radius_m)
+        # One repair round must do: each unseen cell gets a waypoint within r, and the
+        # out-and-back detours keep all the old legs (coverage only grows).
+        loop = coverage_path(GRID, zone, radius_m, repair_rounds=1)
         assert loop.uncovered_cells == 0
         assert np.allclose(loop.path_xy[0], loop.path_xy[-1])  # closed: it loops
         distance = _distance_to_path_m(loop.path_xy)
