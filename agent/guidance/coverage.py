@@ -20,12 +20,14 @@ Construction (lanes, an order, then repair):
 5. Repair: the loop is rasterised (samples every cell_m / 2), and the zone cells farther than
    r from it (scipy.ndimage.distance_transform_edt) are covered by extra waypoints: for each
    uncovered cell in turn, its nearest traversable cell (if within r; else the nearest free
-   cell of the same connected part outside the zone, if within r) becomes a waypoint,
-   visited as an out-and-back from the nearest waypoint (the old legs are kept, so coverage
-   only grows), and the cells within r of it are taken as covered. Up to ``repair_rounds``
-   rounds; zone cells with no such cell within r cannot be seen from the loop and are
-   counted in ``uncovered_cells``. A patrol may so step a little out of its zone, to see the
-   zone's far corners.
+   cell of the same connected part outside the zone, if within r) becomes a waypoint, and
+   the cells within r of it are taken as covered. The waypoints go where they lengthen the
+   loop least (straight lines), except in the last of ``repair_rounds`` rounds, where each
+   is visited as an out-and-back from the nearest waypoint: the old legs are kept, so
+   coverage only grows and that round leaves no fixable cell unseen (a cheapest insertion
+   replaces a leg, which may uncover cells it saw). Zone cells with no such cell within r
+   cannot be seen from the loop and are counted in ``uncovered_cells``. A patrol may so step
+   a little out of its zone, to see the zone's far corners.
 
 World frame x/y in metres; cells (row, col) as in agent/planning/grid.py.
 """
@@ -141,6 +143,34 @@ def _main_component(zone: np.ndarray, free: np.ndarray) -> np.ndarray:
     return np.asarray(labels == int(np.argmax(votes)), dtype=bool)
 
 
+def _repair_waypoints(
+    fixable: np.ndarray, nearest: np.ndarray, radius_cells: float, grid: OccupancyGrid
+) -> list[tuple[float, float]]:
+    """Waypoints (m) that see every fixable cell: for each still unseen one in row-major
+    order, its nearest usable cell, which sees the cells within r of it."""
+    fixable = fixable.copy()
+    span = math.ceil(radius_cells)
+    out = []
+    for row, col in np.argwhere(fixable):
+        if not fixable[row, col]:
+            continue
+        wr, wc = int(nearest[0][row, col]), int(nearest[1][row, col])
+        r0, c0 = max(0, wr - span), max(0, wc - span)
+        window = fixable[r0 : wr + span + 1, c0 : wc + span + 1]
+        d_row, d_col = np.indices(window.shape)
+        window &= np.hypot(d_row + r0 - wr, d_col + c0 - wc) > radius_cells
+        out.append(grid.spec.cell_to_world(wr, wc))
+    return out
+
+
+def _cheapest_insertion(points: list[tuple[float, float]], new: tuple[float, float]) -> int:
+    """Where in the cycle new lengthens it least (straight lines)."""
+    p = np.array(points)
+    q = np.roll(p, -1, axis=0)
+    extra = np.hypot(*(p - new).T) + np.hypot(*(q - new).T) - np.hypot(*(q - p).T)
+    return int(np.argmin(extra)) + 1
+
+
 def _insert_detour(points: list[tuple[float, float]], new: tuple[float, float]) -> None:
     """Visit new as an out-and-back from the nearest waypoint (straight line): A -> new -> A
     before A's old leg, which is kept, so the loop only gains coverage."""
@@ -180,22 +210,16 @@ def coverage_path(
     use_out = reach > radius_cells
     reach = np.where(use_out, reach_out, reach)
     nearest = np.where(use_out[None], nearest_out, nearest)
-    for _ in range(repair_rounds):
+    for round_index in range(repair_rounds):
         fixable = _uncovered(path, grid, zone, radius_cells) & (reach <= radius_cells)
         if not fixable.any():
             break
-        span = math.ceil(radius_cells)
-        for row, col in np.argwhere(fixable):
-            if not fixable[row, col]:
-                continue
-            wr, wc = int(nearest[0][row, col]), int(nearest[1][row, col])
-            # The new waypoint sees the cells within r of it.
-            r0, c0 = max(0, wr - span), max(0, wc - span)
-            window = fixable[r0 : wr + span + 1, c0 : wc + span + 1]
-            d_row, d_col = np.indices(window.shape)
-            window &= np.hypot(d_row + r0 - wr, d_col + c0 - wc) > radius_cells
-            new = spec.cell_to_world(wr, wc)
-            _insert_detour(points, new)
+        detour = round_index == repair_rounds - 1
+        for new in _repair_waypoints(fixable, nearest, radius_cells, grid):
+            if detour:
+                _insert_detour(points, new)
+            else:
+                points.insert(_cheapest_insertion(points, new), new)
         path = _loop(grid, zone_grid, points)
     uncovered = _uncovered(path, grid, zone, radius_cells)
     length = float(np.sum(np.hypot(*np.diff(path, axis=0).T)))
