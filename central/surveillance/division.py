@@ -6,8 +6,9 @@ minimises d_i(c) - w_i, where d_i is the shortest path length (m) from zone i's 
 .dijkstra from each seed) and w_i a weight (m).
 
 1. Seeds: first the units' cells; then ``relocations`` geodesic Lloyd steps move each seed to
-   its zone's centre (the zone's cell nearest its centroid), so that units bunched together do
-   not leave one of them a sliver that no weight can widen.
+   its zone's centre (the zone's cell nearest its centroid; the zones of a Lloyd step are the
+   plain geodesic Voronoi cells, by one multi-source Dijkstra), so that units bunched
+   together do not leave one of them a sliver that no weight can widen.
 2. Weights: from 0 (the plain geodesic Voronoi partition), iterated to balance the areas::
 
        w_i <- w_i + r (A_target - A_i) / L_i * cell_m
@@ -28,8 +29,9 @@ path from seed i to c is too: d_i(c') = d_i(c) - d(c', c) and, for any j, d_j(c'
 d(c', c), so d_i(c') - w_i <= d_j(c') - w_j; ties go to the lowest index and the set of tied
 zones can only shrink along the path, so the lowest stays the winner. Each weight iteration is
 an argmin over (n, cells); re-dividing when a unit leaves or joins is one more call,
-deterministic (no randomness; ties to the lowest index). The time for 8 units on a 400 x 400
-grid is measured in tests/bench/bench_surveillance.py.
+deterministic (no randomness; ties to the lowest index). Time for 8 units on a 400 x 400
+grid: about 0.5 s on the shared 2-core machine (tests/bench/bench_surveillance.py), mostly
+the 8 Dijkstra runs; build grid_graph once per map and pass it in.
 
 Cells are (row, col) of a grid as in agent/planning/grid.py; ``free`` is True where a unit can
 go. Labels: index into unit_cells, -1 for blocked cells and free cells no unit can reach.
