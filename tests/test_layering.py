@@ -24,6 +24,9 @@ PURE_PACKAGES = [
     "agent/pipeline",
     "central/assignment",
     "sim/vehicles",
+    "sim/targets",
+    "central/tracking",
+    "central/surveillance",
 ]
 PURE_MODULES = ["agent/mission.py", "agent/bidding.py", "agent/reports.py"]
 NODE_MODULES = ["agent/node.py", "central/node.py", "sim/node.py", "sim/monitor.py"]
