@@ -147,6 +147,30 @@ class MahonyFilter:
         self._rotation = rotation_from_euler(*attitude_rad)
         self._yaw_error_rad = 0.0
 
+    def reset_gyro_bias(self, gyro_bias_radps: np.ndarray) -> None:
+        """Put the gyro bias estimate (3,) rad/s, body (e.g. from a calibration at rest)."""
+        limit = self._params.max_gyro_bias_radps
+        self._bias = np.clip(np.asarray(gyro_bias_radps, dtype=float), -limit, limit)
+
+
+def align_at_rest(
+    gyro_samples_radps: np.ndarray, accel_samples_mps2: np.ndarray
+) -> tuple[np.ndarray, float, float]:
+    """Coarse alignment from IMU samples (N, 3) taken while the vehicle is still: the gyro
+    bias is their mean gyro (the true rate is zero), roll and pitch level the mean specific
+    force (it is R^T g e_z at rest): roll = atan2(f_y, f_z), pitch = atan2(-f_x, |(f_y, f_z)|).
+
+    Returns (gyro_bias_radps (3,), roll_rad, pitch_rad). A horizontal accelerometer bias b
+    becomes a tilt error of about b / g here, as in flight (module docstring); the gyro bias is
+    known to the gyro noise over sqrt(N). This is what autopilots do on the ground at boot
+    (PX4 gyro calibration): the Mahony integral alone needs ~27 s to learn a turn-on bias.
+    """
+    gyro = np.asarray(gyro_samples_radps, dtype=float).reshape(-1, 3)
+    force = np.asarray(accel_samples_mps2, dtype=float).reshape(-1, 3).mean(axis=0)
+    roll = math.atan2(float(force[1]), float(force[2]))
+    pitch = math.atan2(-float(force[0]), math.hypot(float(force[1]), float(force[2])))
+    return gyro.mean(axis=0), roll, pitch
+
 
 def tilt_rad(rotation: np.ndarray) -> float:
     """Angle between the body up axis and world up, radians."""

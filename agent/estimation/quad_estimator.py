@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from agent.estimation.quad_attitude import MahonyFilter, MahonyParams
+from agent.estimation.quad_attitude import MahonyFilter, MahonyParams, align_at_rest
 from agent.estimation.quad_position import QuadPositionFilter, QuadPositionParams
 
 _E_Z = np.array([0.0, 0.0, 1.0])
@@ -60,6 +60,15 @@ class QuadEstimator:
         self._params = params
         self._attitude = MahonyFilter(params.attitude, attitude_rad)
         self._position = QuadPositionFilter(position_m, params.position, start_s)
+
+    def align_at_rest(
+        self, gyro_samples_radps: np.ndarray, accel_samples_mps2: np.ndarray, yaw_rad: float
+    ) -> None:
+        """Before take-off: gyro bias, roll and pitch from IMU samples (N, 3) taken still (see
+        quad_attitude.align_at_rest); the yaw (rad) from the camera."""
+        bias, roll, pitch = align_at_rest(gyro_samples_radps, accel_samples_mps2)
+        self._attitude.reset_gyro_bias(bias)
+        self._attitude.reset_attitude((roll, pitch, yaw_rad))
 
     @property
     def attitude_filter(self) -> MahonyFilter:

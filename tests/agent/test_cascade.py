@@ -23,6 +23,16 @@ from agent.control.cascade_gains import (
 from agent.control.mixer import MixerParams, mix, unconstrained_squared_speeds
 from agent.estimation.quad_estimator import QuadEstimator, QuadEstimatorParams
 from agent.estimation.quad_position import QuadPositionParams
+from sim.vehicles.quad_sensors import (
+    BarometerParams,
+    ImuBiases,
+    ImuParams,
+    OverheadCameraParams,
+    initial_imu_biases,
+    measure_barometer,
+    measure_camera,
+    measure_imu,
+)
 from sim.vehicles.quadrotor import (
     QuadrotorParams,
     QuadrotorState,
@@ -50,7 +60,8 @@ DT_S = 0.005  # 200 Hz control and IMU
 HOVER_Z_M = 1.0
 HOVER_REQUIREMENT_M = 0.05  # issue 9: hold the hover within 5 cm
 
-# Sensor noise of the estimated-state runs (when sim/vehicles/quad_sensors.py is not used):
+# Sensor noise of the simple estimated-state runs (SensorModel; ModelSensors below uses
+# sim/vehicles/quad_sensors.py instead):
 # per 200 Hz sample for the IMU, per fix for the camera (25 Hz, 40 ms latency) and barometer.
 GYRO_STD_RADPS = 0.003
 ACCEL_STD_MPS2 = 0.05
@@ -101,6 +112,48 @@ class SensorModel:
 
 
 @dataclass
+class ModelSensors:
+    """The other side's sensor models (sim/vehicles/quad_sensors.py) at their defaults: IMU
+    turn-on biases (0.01 rad/s, 0.05 m/s^2 per axis), noise and bias walk at 200 Hz; camera
+    2 cm and 0.02 rad; barometer 0.1 m noise on a 0.5 m, 300 s Gauss-Markov drift."""
+
+    rng: np.random.Generator
+    imu_params: ImuParams = field(default_factory=lambda: ImuParams(rate_hz=1.0 / DT_S))
+    camera_params: OverheadCameraParams = field(default_factory=OverheadCameraParams)
+    baro_params: BarometerParams = field(default_factory=BarometerParams)
+    biases: ImuBiases | None = None
+    drift_m: float = 0.0
+
+    def imu(self, result: StepResult) -> tuple[np.ndarray, np.ndarray]:
+        if self.biases is None:
+            self.biases = initial_imu_biases(self.imu_params, self.rng)
+        reading, self.biases = measure_imu(
+            self.biases,
+            self.imu_params,
+            result.body_rates_radps,
+            result.specific_force_body_mps2,
+            self.rng,
+        )
+        return np.array(reading.gyro_radps), np.array(reading.accel_mps2)
+
+    def camera(self, state: QuadrotorState) -> tuple[np.ndarray, float]:
+        fix = measure_camera(self.camera_params, state.position_m, state.attitude_rad[2], self.rng)
+        return np.array(fix.position_m), fix.yaw_rad
+
+    def barometer(self, state: QuadrotorState) -> float:
+        reading, self.drift_m = measure_barometer(
+            self.drift_m, self.baro_params, state.position_m[2], BARO_EVERY * DT_S, self.rng
+        )
+        return reading.altitude_m
+
+
+# The estimator told quad_sensors' noise: camera 2 cm; the barometer's drift as its noise.
+MODEL_SENSORS_ESTIMATOR = QuadEstimatorParams(
+    position=QuadPositionParams(camera_std_m=0.02, barometer_std_m=0.5)
+)
+
+
+@dataclass
 class Flight:
     """Samples after every tick: true position (N, 3), attitude (N, 3), velocity (N, 3),
     estimated position and attitude (N, 3, NaN on truth runs), estimator, cascade."""
@@ -121,13 +174,16 @@ def fly(
     setpoint: Setpoint | Callable[[float], Setpoint],
     duration_s: float,
     start: QuadrotorState,
-    sensors: SensorModel | None = None,
+    sensors: SensorModel | ModelSensors | None = None,
     cascade: QuadCascade | None = None,
     estimator_params: QuadEstimatorParams | None = None,
+    align_s: float = 0.0,
 ) -> Flight:
     """Closed loop for duration_s: the cascade on the true state (sensors None) or on the
     estimate from noisy sensors (camera fixes delivered late, fused at their capture time).
-    setpoint: fixed, or a function of the time (s)."""
+    setpoint: fixed, or a function of the time (s). align_s > 0: first align the estimator
+    on align_s seconds of IMU samples of the vehicle resting level on the ground (take-off is
+    not part of the run: the flight then starts from `start`)."""
     cascade = QuadCascade(PARAMS) if cascade is None else cascade
     truth, result = start, step(start, VEHICLE, start.rotor_speeds_radps, 1e-6)
     estimator = None
@@ -135,6 +191,11 @@ def fly(
         estimator = QuadEstimator(
             start.position_m, estimator_params or ESTIMATOR, start.attitude_rad
         )
+        if align_s > 0.0:
+            resting = step(QuadrotorState(on_ground=True), VEHICLE, np.zeros(4), DT_S)
+            samples = [sensors.imu(resting) for _ in range(round(align_s / DT_S))]
+            gyro, accel = zip(*samples, strict=True)
+            estimator.align_at_rest(np.array(gyro), np.array(accel), start.attitude_rad[2])
     pending: list[tuple[int, float, np.ndarray, float]] = []  # (deliver tick, capture, fix)
     samples: dict[str, list[np.ndarray]] = {"p": [], "a": [], "v": [], "e": [], "ea": []}
     for tick in range(1, round(duration_s / DT_S) + 1):
@@ -291,14 +352,22 @@ def test_full_cascade_hovers_within_5_cm_on_the_true_state() -> None:
     assert error[-1] < 0.005  # the integrators leave no steady error
 
 
-def test_full_cascade_hovers_within_5_cm_on_the_estimated_state() -> None:
-    """The same hover with the estimator in the loop and noisy sensors (noise above; camera
-    fixes 40 ms late, fused at capture time): still within the 5 cm requirement."""
+@pytest.mark.parametrize("source", ["simple", "quad_sensors"])
+def test_full_cascade_hovers_within_5_cm_on_the_estimated_state(source: str) -> None:
+    """The same hover with the estimator in the loop and noisy sensors (simple: the noise
+    above; quad_sensors: sim/vehicles/quad_sensors.py, with unknown turn-on IMU biases), camera
+    fixes 40 ms late and fused at capture time: still within the 5 cm requirement. With
+    quad_sensors the estimator is first aligned on 2 s at rest (gyro turn-on bias up to
+    0.026 rad/s in these seeds; the Mahony integral alone would need ~27 s). Measured after
+    4 s, seeds 0-4: 3.9-4.6 cm max, ~2 cm RMS: the 2 cm camera noise is what is left."""
+    rng = np.random.default_rng(0)
     flight = fly(
         PositionSetpoint((0.0, 0.0, HOVER_Z_M)),
         14.0,
         hover_state(position_m=(0.5, 0.0, HOVER_Z_M)),
-        sensors=SensorModel(np.random.default_rng(0)),
+        sensors=SensorModel(rng) if source == "simple" else ModelSensors(rng),
+        estimator_params=ESTIMATOR if source == "simple" else MODEL_SENSORS_ESTIMATOR,
+        align_s=0.0 if source == "simple" else 2.0,
     )
     error = np.linalg.norm(flight.position_m - [0.0, 0.0, HOVER_Z_M], axis=1)
     assert np.max(error[flight.after(4.0)]) <= HOVER_REQUIREMENT_M

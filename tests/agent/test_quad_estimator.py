@@ -13,8 +13,10 @@ from scipy import signal
 
 from agent.control.cascade import QuadCascade
 from agent.control.cascade_gains import PositionSetpoint
+from agent.estimation.quad_attitude import align_at_rest
 from agent.estimation.quad_estimator import QuadEstimator
 from agent.estimation.quad_position import QuadPositionFilter, QuadPositionParams
+from agent.estimation.quad_rotation import rotation_from_euler
 from sim.vehicles.quadrotor import step
 from tests.agent.test_cascade import (
     CAMERA_STD_M,
@@ -141,6 +143,21 @@ def test_fix_captured_inside_an_imu_step_splits_it() -> None:
     late.update_position(np.array([0.01, 0.0, 1.0]), capture_s=0.5 * DT_S)
     np.testing.assert_allclose(late.state, on_time.state, atol=1e-9, rtol=0)
     np.testing.assert_allclose(late.covariance, on_time.covariance, atol=1e-9, rtol=0)
+
+
+def test_alignment_at_rest_recovers_gyro_bias_and_tilt() -> None:
+    """Oracle: samples built from a known bias and tilt (specific force R^T g e_z at rest)."""
+    rng = np.random.default_rng(4)
+    bias = np.array([0.02, -0.026, 0.004])
+    roll, pitch = 0.03, -0.02
+    up_in_body = rotation_from_euler(roll, pitch, 0.7).T @ np.array([0.0, 0.0, 9.81])
+    gyro = bias + rng.normal(0.0, 0.003, (400, 3))
+    accel = up_in_body + rng.normal(0.0, 0.05, (400, 3))
+    learned, roll_rad, pitch_rad = align_at_rest(gyro, accel)
+    # Means of 400 samples: 3 sigma / sqrt(400) = 0.15 sigma.
+    np.testing.assert_allclose(learned, bias, atol=0.15 * 0.003)
+    assert roll_rad == pytest.approx(roll, abs=0.15 * 0.05 / 9.81)
+    assert pitch_rad == pytest.approx(pitch, abs=0.15 * 0.05 / 9.81)
 
 
 def test_too_old_fix_is_dropped_and_counted() -> None:
