@@ -123,7 +123,9 @@ class RateGains:
     """
 
     kp_per_s: tuple[float, float, float] = (20.0, 20.0, 8.0)
-    ki_per_s2: tuple[float, float, float] = (10.0, 10.0, 2.0)
+    # Yaw's integrator is slow on purpose: what it gathers while the yaw accelerates unwinds
+    # through the zero at -ki/kp, and 2.0 left a 9 mrad tail for 5 s after a quarter turn.
+    ki_per_s2: tuple[float, float, float] = (10.0, 10.0, 0.5)
     kd: tuple[float, float, float] = (0.0, 0.0, 0.0)
     max_integral_radps2: tuple[float, float, float] = (10.0, 10.0, 5.0)
     derivative_time_constant_s: float = 0.02

@@ -10,9 +10,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pytest
+from scipy import signal
 from scipy.linalg import expm, solve_continuous_lyapunov
 
-from agent.control.cascade import QuadCascade, StateLike, thrust_range_n
+from agent.control.cascade import QuadCascade, StateLike, attitude_from_thrust, thrust_range_n
 from agent.control.cascade_gains import (
     AttitudeSetpoint,
     CascadeParams,
@@ -37,6 +38,7 @@ from sim.vehicles.quadrotor import (
     QuadrotorParams,
     QuadrotorState,
     StepResult,
+    rotation_body_to_world,
     rotor_speeds_for,
     rotor_wrench,
     step,
@@ -372,6 +374,52 @@ def test_full_cascade_hovers_within_5_cm_on_the_estimated_state(source: str) -> 
     error = np.linalg.norm(flight.position_m - [0.0, 0.0, HOVER_Z_M], axis=1)
     assert np.max(error[flight.after(4.0)]) <= HOVER_REQUIREMENT_M
     assert flight.estimator is not None and flight.estimator.position_filter.late_fixes > 0
+
+
+def test_thrust_direction_and_yaw_give_the_attitude_setpoint() -> None:
+    """Oracle: the model's own rotation (sim/vehicles/quadrotor.rotation_body_to_world) of the
+    returned angles has its body up axis along the demanded force, at the demanded yaw."""
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        force = rng.normal(0.0, 2.0, 3) + [0.0, 0.0, 6.0]
+        yaw = float(rng.uniform(-math.pi, math.pi))
+        roll, pitch, yaw_out = attitude_from_thrust(force, yaw)
+        up = rotation_body_to_world(roll, pitch, yaw_out)[:, 2]
+        np.testing.assert_allclose(up, force / np.linalg.norm(force), atol=1e-12)
+        assert yaw_out == yaw
+
+
+def test_yaw_setpoint_is_reached_while_holding_the_hover() -> None:
+    """A quarter turn of yaw while holding position: after 2 s (the turn takes ~1 s at the
+    2 rad/s yaw-rate clamp) the heading stays within 0.01 rad, half the camera's own yaw noise
+    (quad_sensors OverheadCameraParams, 0.02 rad), and the position within the 5 cm
+    requirement throughout."""
+    target_yaw = 0.5 * math.pi
+    flight = fly(PositionSetpoint((0.0, 0.0, HOVER_Z_M), yaw_rad=target_yaw), 5.0, hover_state())
+    assert np.max(np.abs(flight.attitude_rad[flight.after(2.0), 2] - target_yaw)) < 0.01
+    error = np.linalg.norm(flight.position_m - [0.0, 0.0, HOVER_Z_M], axis=1)
+    assert np.max(error) <= HOVER_REQUIREMENT_M
+
+
+def test_velocity_mode_tracks_a_velocity_as_the_pi_loop_predicts() -> None:
+    """Velocity setpoint only (no position loop): 1 m/s east. Oracle: the velocity PI on the
+    plant v' = a, with the attitude loop as a first-order lag of time constant 1 / kp_att
+    (the tilt follows its setpoint at the attitude gain, the rate loop being 3x faster):
+    V / V_sp = (kp s + ki) / (tau s^3 + s^2 + kp s + ki), its step response by scipy. Bound
+    0.03 m/s after 1 s (measured 0.017; the rate loop and motors, left out, add lag)."""
+    flight = fly(VelocitySetpoint((1.0, 0.0, 0.0)), 6.0, hover_state())
+    kp, ki = PARAMS.velocity.kp_per_s[0], PARAMS.velocity.ki_per_s2[0]
+    tau = 1.0 / PARAMS.attitude.kp_per_s[1]
+    times = DT_S * np.arange(1, len(flight.velocity_mps) + 1)
+    _, predicted = signal.step(([kp, ki], [tau, 1.0, kp, ki]), T=times)
+    late = flight.after(1.0)
+    np.testing.assert_allclose(flight.velocity_mps[late, 0], predicted[late], atol=0.03)
+    assert np.max(flight.velocity_mps[:, 0]) == pytest.approx(np.max(predicted), abs=0.03)
+    np.testing.assert_allclose(flight.velocity_mps[:, 1], 0.0, atol=1e-3)  # nothing north
+    # Up: tilting to 17 degrees (3 m/s^2) costs m g (1 / cos - 1) ~ 5 % of the vertical force
+    # until the vertical loop (kp 4 /s) makes it up: a dip of about 0.05 g / 4 /s ~ 0.1 m/s if
+    # instant, less over the ~0.2 s the tilt takes; measured 0.022 m/s.
+    assert np.max(np.abs(flight.velocity_mps[:, 2])) < 0.05
 
 
 # -- saturation order and anti-windup --------------------------------------------------------------
