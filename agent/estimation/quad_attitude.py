@@ -170,8 +170,3 @@ def align_at_rest(
     roll = math.atan2(float(force[1]), float(force[2]))
     pitch = math.atan2(-float(force[0]), math.hypot(float(force[1]), float(force[2])))
     return gyro.mean(axis=0), roll, pitch
-
-
-def tilt_rad(rotation: np.ndarray) -> float:
-    """Angle between the body up axis and world up, radians."""
-    return math.acos(max(-1.0, min(1.0, float(rotation[2, 2]))))
