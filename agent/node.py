@@ -170,7 +170,8 @@ class AgentNode:
         """The other vehicles within range that this vehicle has heard of, for avoidance."""
         x, y = self.estimation.position_xy
         near = self.neighbours.within(x, y, self.config.avoidance.neighbour_range_m, now_s)
-        return tuple(neighbour_from(intent) for intent in near)
+        horizon_s = self.config.avoidance.drca.horizon_s
+        return tuple(neighbour_from(intent, horizon_s) for intent in near)
 
     def _intent(self, stamp_ns: int, estimate: Estimate, mode_before: Mode) -> list[Any]:
         """This vehicle's Intent for the others, at share_rate_hz and on a mode change."""
@@ -184,8 +185,11 @@ class AgentNode:
         carrot = command.carrot_xy if command is not None else here
         velocity = estimate.velocity_xy_mps
         own = (self.avoidance.priority, self.avoidance.body_radius_m)
+        remaining_m = command.remaining_m if moving and command is not None else 0.0
         return [
-            self.outbox.intent(stamp_ns, here, velocity, carrot, own, avoided.stuck, not moving)
+            self.outbox.intent(
+                stamp_ns, here, velocity, carrot, own, (avoided.stuck, not moving), remaining_m
+            )
         ]
 
     # -- the mission -----------------------------------------------------------------------

@@ -80,10 +80,11 @@ class Outbox:
         velocity_xy: tuple[float, float],
         carrot_xy: tuple[float, float],
         own: tuple[int, float],
-        stuck: bool,
-        parked: bool,
+        flags: tuple[bool, bool],
+        remaining_m: float,
     ) -> tuple[str, Intent]:
-        """What the neighbours need (own = (priority, body radius m)), on the ground: z = 0."""
+        """What the neighbours need (own = (priority, body radius m), flags = (stuck,
+        parked)), on the ground: z = 0."""
         self.last_intent_ns = stamp_ns
         key = self.keys.intent(self.vehicle_id)
         return key, Intent(
@@ -94,8 +95,9 @@ class Outbox:
             carrot_m=(carrot_xy[0], carrot_xy[1], 0.0),
             priority=own[0],
             body_radius_m=own[1],
-            stuck=stuck,
-            parked=parked,
+            stuck=flags[0],
+            parked=flags[1],
+            remaining_m=remaining_m,
         )
 
     def bid(

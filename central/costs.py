@@ -15,6 +15,7 @@ from agent.planning.astar import PlanStatus, plan_path
 from agent.planning.grid import OccupancyGrid
 
 Point = tuple[float, float]
+APPROACH_BACK_M = 1.0  # how far before the goal a vehicle's approach direction is taken, m
 
 
 class PlannerCosts:
@@ -29,6 +30,24 @@ class PlannerCosts:
             return math.dist(a, b)
         path = plan_path(self.grid, a, b)
         return path.length_m if path.status is PlanStatus.OK else math.inf
+
+    def approach_point(self, start: Point, goal: Point, back_m: float = APPROACH_BACK_M) -> Point:
+        """Where a vehicle going from start to goal comes in from: the point of its planned
+        path back_m before the goal (the start when the path is shorter, or without a map)."""
+        if self.grid is None:
+            return start
+        path = plan_path(self.grid, start, goal)
+        if path.status is not PlanStatus.OK or len(path.points_xy) < 2:
+            return start
+        points = path.points_xy[::-1]
+        left = back_m
+        for a, b in zip(points[:-1], points[1:], strict=True):
+            step = math.dist(a, b)
+            if step >= left:
+                t = left / step
+                return (float(a[0] + t * (b[0] - a[0])), float(a[1] + t * (b[1] - a[1])))
+            left -= step
+        return start
 
     def is_free(self, x_m: float, y_m: float) -> bool:
         """Inside the map and outside every inflated obstacle (always, without a grid)."""

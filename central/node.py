@@ -21,7 +21,7 @@ import numpy as np
 
 from central.allocate import allocate, euclidean_matrix
 from central.assignment.rendezvous import Candidate, plan_rendezvous
-from central.assignment.slots import assign_slots, meeting_slots
+from central.assignment.slots import choose_slots
 from central.config import CentralConfig
 from central.registry import (
     BidRound,
@@ -67,6 +67,7 @@ class CentralNode:
         between: Callable[[Sequence[Point]], np.ndarray] = euclidean_matrix,
         slot_spacing_m: float = 0.0,
         is_free: Callable[[float, float], bool] | None = None,
+        approach: Callable[[Point, Point], Point] | None = None,
     ) -> None:
         self.config = config
         self.keys = keys
@@ -76,6 +77,7 @@ class CentralNode:
         self.between = between
         self.slot_spacing_m = slot_spacing_m
         self.is_free = is_free
+        self.approach = approach or (lambda start, _goal: start)
         self.stamper = Stamper("central/0")
         self.vehicles: dict[int, VehicleRecord] = {}
         self.targets: dict[str, TargetRecord] = {}
@@ -484,15 +486,16 @@ class CentralNode:
 
     def _slots(self, target: TargetRecord, units: Sequence[int]) -> dict[int, Point]:
         """Where each unit of a rendezvous stands: distinct slots around the target."""
-        slots = meeting_slots(target.xy, len(units), self.slot_spacing_m, self.is_free)
-        if slots is None:
-            self.warn(f"rendezvous {target.target_id}: no free slots around it; all meet on it")
-            slots = [target.xy] * len(units)
-        here = {}
+        coming_from = {}
         for v in units:
             state = self.vehicles[v].state
-            here[v] = (state.x_m, state.y_m) if state is not None else target.xy
-        return assign_slots(here, slots)
+            here = (state.x_m, state.y_m) if state is not None else target.xy
+            coming_from[v] = self.approach(here, target.xy)
+        slots = choose_slots(target.xy, coming_from, self.slot_spacing_m, self.is_free)
+        if slots is None:
+            self.warn(f"rendezvous {target.target_id}: no free slots around it; all meet on it")
+            return {v: target.xy for v in units}
+        return slots
 
     def _command_plan(
         self, now_s: float, record: VehicleRecord, plan: list[str], arrive_at_ns: int = 0

@@ -61,6 +61,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
         costs.between,
         slot_spacing_m=slot_spacing_m(scenario.vehicle.body_radius_m),
         is_free=costs.is_free,
+        approach=costs.approach_point,
     )
     lock = threading.Lock()  # the status queryable reads the node from Zenoh's thread
     shell = Shell(session, keys, "central", 0)

@@ -68,6 +68,7 @@ class Intent(msgspec.Struct, frozen=True, kw_only=True):
 
     stuck: it has made no progress toward its carrot for a while (a tie-break gives way to it).
     parked: it stands still on purpose (no task, arrived, holding, landed) and will not dodge.
+    remaining_m: the path length left to where it will stop (its goal), m.
     """
 
     header: Header
@@ -79,6 +80,7 @@ class Intent(msgspec.Struct, frozen=True, kw_only=True):
     body_radius_m: float = 0.09
     stuck: bool = False
     parked: bool = False
+    remaining_m: float = 0.0
 
 
 class Health(msgspec.Struct, frozen=True, kw_only=True):

@@ -46,6 +46,7 @@ class BatchRun:
             costs.between,
             slot_spacing_m=slot_spacing_m(scenario.vehicle.body_radius_m),
             is_free=costs.is_free,
+            approach=costs.approach_point,
         )
         self.agents = {v.id: AgentNode(v.id, scenario, config, keys) for v in scenario.vehicles}
         self.monitor = RunMonitor(scenario)

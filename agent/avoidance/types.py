@@ -148,6 +148,8 @@ class Avoider(Protocol):
     - deterministic: the same calls in the same order give the same results.
     """
 
+    params: AvoidanceParams  # its tuning; the caller may narrow horizon_s between steps
+
     def step(
         self,
         own: OwnVehicle,

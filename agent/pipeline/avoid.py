@@ -31,6 +31,7 @@ from agent.guidance.steer import steer_to, turn_toward
 from messages.vehicle import Intent
 
 NS = 1_000_000_000
+MIN_HORIZON_S = 0.5  # the shortest look-ahead for conflicts, s (one safety horizon)
 
 
 @dataclass(frozen=True)
@@ -100,12 +101,21 @@ def brake_speed_mps(
     return allowed
 
 
-def neighbour_from(intent: Intent) -> Neighbour:
-    """A neighbour for the avoider, from its Intent (ground vehicles: the x-y plane)."""
+def neighbour_from(intent: Intent, horizon_s: float) -> Neighbour:
+    """A neighbour for the avoider, from its Intent (ground vehicles: the x-y plane).
+
+    A neighbour that will stop at its goal within horizon_s is given the mean velocity that
+    brings it there at the horizon's end, not its velocity extrapolated past its goal: two
+    vehicles stopping on neighbouring points (rendezvous slots) are not in conflict.
+    """
+    velocity = np.array(intent.velocity_mps[:2])
+    speed = float(np.hypot(*velocity))
+    if speed > 1e-6 and horizon_s > 0:
+        velocity *= min(1.0, intent.remaining_m / (speed * horizon_s))
     return Neighbour(
         vehicle_id=intent.vehicle_id,
         position_m=np.array(intent.position_m[:2]),
-        velocity_mps=np.array(intent.velocity_mps[:2]),
+        velocity_mps=velocity,
         stamp_s=intent.header.stamp_ns / NS,
         priority=intent.priority,
         body_radius_m=intent.body_radius_m,
@@ -133,7 +143,22 @@ class Avoidance:
         self.is_free_xy = is_free_xy
         self.brake_margin_m, self.brake_lookahead_s = brake
         self.turning_speed_mps = pursuit.max_speed_mps
+        self.base_params = avoider.params
         self.last = AvoidOutput(command=None)
+
+    def _look_until_stop(self, remaining_m: float, speed_mps: float) -> None:
+        """Conflicts are looked for until this vehicle stops at its goal, not beyond: once
+        there it is parked and the others give way to it (and the brake still guards it).
+        Without this, two units converging on neighbouring rendezvous slots see each other's
+        velocity extrapolated past their slots and slow down for a conflict that never comes.
+        """
+        params = self.base_params
+        until_stop_s = remaining_m / max(speed_mps, 1e-3)
+        horizon_s = min(params.horizon_s, max(until_stop_s, MIN_HORIZON_S))
+        if horizon_s < params.horizon_s:
+            safety_s = min(params.safety_horizon_s, horizon_s)
+            params = dataclasses.replace(params, horizon_s=horizon_s, safety_horizon_s=safety_s)
+        self.avoider.params = params
 
     def step(self, inp: AvoidInput) -> AvoidOutput:
         command = inp.command
@@ -150,6 +175,7 @@ class Avoidance:
         )
         # a turn in place (speed 0) still heads for the carrot: avoid at the speed it will take
         preferred = command.speed_mps if command.speed_mps > 0 else self.turning_speed_mps
+        self._look_until_stop(command.remaining_m, preferred)
         result = self.avoider.step(
             own,
             np.array(command.carrot_xy),

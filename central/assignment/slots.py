@@ -4,8 +4,10 @@ The slots are the corners of a regular k-gon centred on the target whose side is
 `spacing_m` (two body radii plus a margin), so adjacent units stand spacing_m apart centre to
 centre: the circumradius is R = spacing_m / (2 sin(pi / k)). A slot inside an obstacle (by
 the caller's `is_free`) is avoided by turning the ring, then by widening it; the units are
-matched to the slots by least total straight-line distance (scipy's linear_sum_assignment),
-so their paths to the meeting do not cross needlessly.
+matched to the slots by least total straight-line distance (scipy's linear_sum_assignment)
+from where each comes in (a point of its path shortly before the target), and of all the free
+turns of the narrowest free ring the one with the least total is taken: each unit gets the
+slot on its own side, so their last metres do not cross.
 """
 
 from __future__ import annotations
@@ -51,9 +53,21 @@ def meeting_slots(
         raise ValueError(f"units must be >= 1, got {units}")
     if units == 1 or spacing_m <= 0:
         return [target_xy] * units
+    found = rings(target_xy, units, spacing_m, is_free)
+    return found[0] if found else None
+
+
+def rings(
+    target_xy: Point,
+    units: int,
+    spacing_m: float,
+    is_free: Callable[[float, float], bool] | None = None,
+) -> list[list[Point]]:
+    """Every free turn of the narrowest ring around target_xy that has one (empty if none)."""
     radius = ring_radius_m(units, spacing_m)
     step = 2.0 * math.pi / units
     for widen in RING_WIDENINGS:
+        found = []
         for turn in range(RING_TURNS):
             offset = turn * step / RING_TURNS
             ring = [
@@ -64,8 +78,30 @@ def meeting_slots(
                 for i in range(units)
             ]
             if is_free is None or all(is_free(x, y) for x, y in ring):
-                return ring
-    return None
+                found.append(ring)
+        if found:
+            return found
+    return []
+
+
+def choose_slots(
+    target_xy: Point,
+    approach_xy: Mapping[int, Point],
+    spacing_m: float,
+    is_free: Callable[[float, float], bool] | None = None,
+) -> dict[int, Point] | None:
+    """Each unit's slot: over the free turns of the ring, the matching of least total
+    distance from the units' approach points. None when no ring is free."""
+    units = len(approach_xy)
+    if units == 1 or spacing_m <= 0:
+        return {u: target_xy for u in approach_xy}
+    best: tuple[float, dict[int, Point]] | None = None
+    for ring in rings(target_xy, units, spacing_m, is_free):
+        chosen = assign_slots(approach_xy, ring)
+        total = sum(math.dist(approach_xy[u], chosen[u]) for u in chosen)
+        if best is None or total < best[0] - 1e-12:
+            best = (total, chosen)
+    return None if best is None else best[1]
 
 
 def assign_slots(unit_xy: Mapping[int, Point], slots: Sequence[Point]) -> dict[int, Point]:
