@@ -22,6 +22,7 @@ from rich.table import Table
 from agent.planning.astar import GridPath, PlanStatus, astar_grid
 from agent.planning.jps import JumpPointPlanner
 from agent.planning.movingai import MapFormatError, Query, load_map, load_scen
+from messages.argtypes import number, positive_int
 
 RELATIVE_TOLERANCE = 1e-6
 
@@ -35,10 +36,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--map", required=True, type=Path, help="MovingAI .map file")
     parser.add_argument("--scen", type=Path, help="MovingAI .scen file (default: MAP.scen)")
-    parser.add_argument("--limit", type=int, metavar="N", help="plan only the first N queries")
+    parser.add_argument(
+        "--limit", type=positive_int, metavar="N", help="plan only the first N queries (N >= 1)"
+    )
     parser.add_argument(
         "--bucket",
-        type=int,
+        type=number(int, -1),
         action="append",
         metavar="B",
         help="only this bucket (repeatable); -1 means the hardest bucket",
@@ -56,8 +59,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class SelectionError(ValueError):
+    """A --bucket that the .scen file does not have."""
+
+
 def select(queries: list[Query], buckets: list[int] | None, limit: int | None) -> list[Query]:
+    """The queries of the wanted buckets (all without), the first `limit` of them; a bucket
+    the file does not have is a SelectionError naming the ones it has."""
     if buckets:
+        present = sorted({q.bucket for q in queries})
+        missing = [b for b in buckets if b != -1 and b not in present]
+        if missing:
+            have = f"{present[0]}..{present[-1]}" if present else "none"
+            raise SelectionError(f"no bucket {missing} in the .scen file (its buckets: {have})")
         hardest = max((q.bucket for q in queries), default=0)
         wanted = {hardest if b == -1 else b for b in buckets}
         queries = [q for q in queries if q.bucket in wanted]
@@ -90,7 +104,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         blocked = load_map(args.map)
         queries = select(load_scen(scen_path), args.bucket, args.limit)
-    except (OSError, MapFormatError) as err:
+    except (OSError, MapFormatError, SelectionError) as err:
         print(f"swarm plan: {err}", file=sys.stderr)
         return 2
     began = time.perf_counter()

@@ -5,7 +5,9 @@ PROBLEM.json: {"units": [[x, y], ...], "targets": [[x, y], ...], "objective": "m
 in .scen files, or a scenario .toml whose known obstacles are inflated for its vehicles),
 "cell_m" (metres per MovingAI cell, default 1: cell (col, row) covers [col, col+1) x
 [row, row+1) metres) and "closed" (tours back to each unit's start, default false). Without a
-map, costs are straight-line distances. Positions are metres.
+map, costs are straight-line distances. Positions are metres. A unit or a target off the map
+or inside an (inflated) obstacle is refused, exit code 2; a target that no unit can reach is
+listed in "unreachable" and said on stderr.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from agent.planning.movingai import MapFormatError, load_map
 from central.allocate import allocate
 from central.assignment.routes import Objective, RoutingProblem, cost, route_lengths
 from central.costs import PlannerCosts
+from messages.argtypes import positive_float, seed
 from messages.scenario import ScenarioError, load_scenario
 
 Method = Literal["auto", "closest", "auction", "ga", "multi-auction"]
@@ -69,12 +72,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--time-limit",
-        type=float,
+        type=positive_float,
         default=5.0,
         metavar="S",
-        help="time budget of the genetic algorithm (s, default 5)",
+        help="time budget of the genetic algorithm (s, > 0; default 5)",
     )
-    parser.add_argument("--seed", type=int, default=0, help="the genetic algorithm's seed")
+    parser.add_argument(
+        "--seed", type=seed, default=0, help="the genetic algorithm's seed (0 or more)"
+    )
     return parser
 
 
@@ -100,6 +105,35 @@ def cost_model(problem: Problem, base: Path) -> PlannerCosts:
     rows, cols = blocked.shape
     spec = GridSpec(0.0, 0.0, problem.cell_m, rows, cols)
     return PlannerCosts(OccupancyGrid(spec, blocked, blocked.copy()))
+
+
+def check_positions(problem: Problem, costs: PlannerCosts) -> None:
+    """Refuse a unit or a target that is not finite, off the map or inside an inflated
+    obstacle: no path starts or ends there (ProblemError naming it by its index)."""
+    for kind, points in (("units", problem.units), ("targets", problem.targets)):
+        for index, (x_m, y_m) in enumerate(points):
+            if not (math.isfinite(x_m) and math.isfinite(y_m)):
+                raise ProblemError(f"{kind}[{index}] = [{x_m}, {y_m}] is not a finite position")
+            if not costs.is_free(x_m, y_m):
+                raise ProblemError(
+                    f"{kind}[{index}] = [{x_m:g}, {y_m:g}] is off the map or inside an "
+                    "obstacle (inflated for the vehicles): no path can "
+                    + ("start" if kind == "units" else "reach it")
+                )
+
+
+def _sub_matrix(
+    between: np.ndarray, targets: Sequence[tuple[float, float]]
+) -> Any:  # Callable[[Sequence[Point]], np.ndarray]
+    """between(points) for the allocator: the lengths among the targets it asks about (it
+    may ask about a subset: those some unit can reach), taken from the full matrix."""
+    index = {point: i for i, point in enumerate(targets)}
+
+    def lengths(points: Sequence[tuple[float, float]]) -> np.ndarray:
+        rows = [index[(float(x), float(y))] for x, y in points]
+        return between[np.ix_(rows, rows)]
+
+    return lengths
 
 
 def solve(
@@ -139,7 +173,7 @@ def solve(
             ids,
             targets,
             {u: list(start[u]) for u in range(len(units))},
-            lambda _points: between,
+            _sub_matrix(between, targets),
         )
         routes = [[int(t) for t in allocation.plans.get(u, ())] for u in range(len(units))]
         chosen = "multi-auction" if allocation.method == "routes" else allocation.method
@@ -154,6 +188,7 @@ def solve(
         "total": float(lengths.sum()),
         "longest": float(lengths.max(initial=0.0)),
         "unassigned": [t for t in range(len(targets)) if t not in served],
+        "unreachable": [t for t in range(len(targets)) if not np.isfinite(start[:, t]).any()],
         "cost": cost(routing, routes, objective),
         "costs_s": solved - began,
         "solve_s": solve_s,
@@ -165,6 +200,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         problem = read_problem(args.problem)
         costs = cost_model(problem, args.problem.parent)
+        check_positions(problem, costs)
     except (ProblemError, ScenarioError, MapFormatError, OSError) as err:
         print(f"swarm assign: {err}", file=sys.stderr)
         return 2
@@ -172,6 +208,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     result = solve(problem, args.method, objective, args.time_limit, args.seed, costs)
     if any(math.isinf(v) for v in result["route_lengths"]):
         print("swarm assign: some targets cannot be reached from any unit", file=sys.stderr)
+    if result["unreachable"]:
+        print(
+            f"swarm assign: targets {result['unreachable']} cannot be reached from any unit: "
+            "left unassigned",
+            file=sys.stderr,
+        )
     print(json.dumps(result))
     return 0
 

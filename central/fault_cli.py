@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -11,15 +12,17 @@ import zenoh
 from rich.console import Console
 from rich.table import Table
 
-from central.status import resolve_connection
+from central.status import OPERATOR_CONNECT_TIMEOUT_S, resolve_connection
+from messages.argtypes import fraction, non_negative_float, number, positive_float, positive_int
 from messages.codec import encode
 from messages.header import Header
 from messages.keys import Keys
 from messages.scenario import FAULT_KINDS, FaultSpec
-from messages.sim import FaultList, InjectFault
+from messages.sim import FaultList, FaultRefusal, InjectFault
 from messages.transport import add_connection_args, query_one, run_client
 
 ATTEMPTS = 10  # a put can be lost while links settle: send until the sim lists the fault
+MAX_DELAY_S = 10.0  # FaultSpec.delay_s's bound
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -29,40 +32,51 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="action", required=True)
     inject = sub.add_parser("inject", help="inject a fault into one vehicle")
     inject.add_argument("kind", choices=FAULT_KINDS, help="what fails (see the scenario docs)")
-    inject.add_argument("--vehicle", type=int, required=True)
+    inject.add_argument("--vehicle", type=positive_int, required=True, help="its id (>= 1)")
     inject.add_argument(
         "--in",
         dest="in_s",
-        type=float,
+        type=non_negative_float,
         default=0.0,
         metavar="S",
         help="start S seconds of sim time from now (default 0)",
     )
     inject.add_argument(
         "--duration",
-        type=float,
+        type=non_negative_float,
         default=0.0,
         metavar="S",
         help="sim seconds it lasts (default 0: to the end)",
     )
     inject.add_argument("--wheel", choices=("left", "right"), default="left")
-    inject.add_argument("--scale", type=float, default=1.5, help="wheel_radius: radius factor")
-    inject.add_argument("--dx", type=float, default=0.0, help="kidnap/camera_bias: x offset (m)")
-    inject.add_argument("--dy", type=float, default=0.0, help="kidnap/camera_bias: y offset (m)")
-    inject.add_argument("--std", type=float, default=0.5, help="encoder_noise: std (rad/s)")
     inject.add_argument(
-        "--rate", type=float, default=0.01, help="battery_drain: charge lost per second"
+        "--scale", type=positive_float, default=1.5, help="wheel_radius: radius factor (> 0)"
+    )
+    finite = number(float)
+    inject.add_argument("--dx", type=finite, default=0.0, help="kidnap/camera_bias: x offset (m)")
+    inject.add_argument("--dy", type=finite, default=0.0, help="kidnap/camera_bias: y offset (m)")
+    inject.add_argument(
+        "--std", type=non_negative_float, default=0.5, help="encoder_noise: std (rad/s, >= 0)"
     )
     inject.add_argument(
-        "--delay", type=float, default=0.0, help="neighbour_link: delay of what it hears (s)"
+        "--rate",
+        type=non_negative_float,
+        default=0.01,
+        help="battery_drain: charge lost per second (>= 0)",
     )
     inject.add_argument(
-        "--drop", type=float, default=0.0, help="neighbour_link: fraction of it lost (0..1)"
+        "--delay",
+        type=number(float, 0.0, MAX_DELAY_S),
+        default=0.0,
+        help=f"neighbour_link: delay of what it hears (s, 0..{MAX_DELAY_S:g})",
+    )
+    inject.add_argument(
+        "--drop", type=fraction, default=0.0, help="neighbour_link: fraction of it lost (0..1)"
     )
     sub.add_parser("list", help="the faults scheduled and injected, and which are in force")
     for command in sub.choices.values():
         command.add_argument("--run", help="a run folder of `swarm up` (its connection.json)")
-        add_connection_args(command)
+        add_connection_args(command, OPERATOR_CONNECT_TIMEOUT_S)
     return parser
 
 
@@ -95,11 +109,17 @@ def _act(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
         delay_s=args.delay,
         drop_fraction=args.drop,
     )
-    message = InjectFault(header=Header(stamp_ns=0, sender="cli/fault", seq=0), fault=fault)
+    # (sender, seq) names this request: the sim applies it once and lists a refusal under it
+    header = Header(stamp_ns=0, sender=f"cli/fault/{os.getpid()}", seq=time.time_ns() >> 10)
+    message = InjectFault(header=header, fault=fault)
     for _ in range(ATTEMPTS):
         session.put(keys.faults, encode(message))
         time.sleep(0.2)
         after = query_one(session, listing, FaultList, 2.0)
+        refusal = _refusal_of(after, header)
+        if refusal is not None:
+            print(f"swarm fault: the sim refused it: {refusal.reason}", file=sys.stderr)
+            return 2
         if after is not None and len(after.faults) > len(before.faults):
             print(
                 f"injected {args.kind} into vehicle {args.vehicle} at t="
@@ -108,6 +128,13 @@ def _act(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
             return 0
     print("swarm fault: the sim did not confirm the fault", file=sys.stderr)
     return 1
+
+
+def _refusal_of(listing: FaultList | None, header: Header) -> FaultRefusal | None:
+    for refusal in listing.refused if listing is not None else ():
+        if (refusal.sender, refusal.seq) == (header.sender, header.seq):
+            return refusal
+    return None
 
 
 def _render(listing: FaultList) -> None:
@@ -133,7 +160,14 @@ def _render(listing: FaultList) -> None:
             detail,
             "yes" if active else "no",
         )
-    Console().print(table)
+    console = Console()
+    console.print(table)
+    for refusal in listing.refused:
+        console.print(
+            f"refused: {refusal.fault.kind} for vehicle {refusal.fault.vehicle} "
+            f"(from {refusal.sender}): {refusal.reason}",
+            markup=False,
+        )
 
 
 if __name__ == "__main__":

@@ -10,7 +10,7 @@ from typing import get_args
 
 import zenoh
 
-from central.status import resolve_connection
+from central.status import OPERATOR_CONNECT_TIMEOUT_S, resolve_connection
 from messages.central import CentralStatus, CoordinationMode, SetMode
 from messages.codec import encode
 from messages.header import Header
@@ -35,7 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="for auction and routes: total length or longest route",
     )
     parser.add_argument("--run", help="a run folder of `swarm up` (its connection.json)")
-    add_connection_args(parser)
+    add_connection_args(parser, OPERATOR_CONNECT_TIMEOUT_S)
     return parser
 
 

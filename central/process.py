@@ -28,6 +28,7 @@ from messages.transport import (
     obtain_scenario,
     run_client,
 )
+from messages.validate import check_scenario
 from messages.vehicle import Bid, Health, VehicleState
 
 _LOG = logging.getLogger("zenswarm.central")
@@ -51,7 +52,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     scenario, text, source = obtain_scenario(session, keys, args.scenario, args.connect_timeout_s)
-    inflation_m = scenario.vehicle.body_radius_m + agent_config(scenario).inflation_margin_m
+    margin_m = agent_config(scenario, text, source).inflation_margin_m
+    check_scenario(scenario, text, source, margin_m)  # an impossible one: exit 2, why said
+    inflation_m = scenario.vehicle.body_radius_m + margin_m
     costs = PlannerCosts(scenario_grid(scenario.map, inflation_m))
     node = CentralNode(
         central_config(scenario, text, source),

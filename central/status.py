@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -13,12 +14,14 @@ import zenoh
 from rich.console import Console
 from rich.table import Table
 
+from messages.argtypes import positive_float
 from messages.central import CentralStatus
 from messages.codec import to_json
 from messages.keys import Keys
 from messages.transport import add_connection_args, query_one, run_client
 
 LATEST_RUN = Path("runs") / "latest"
+OPERATOR_CONNECT_TIMEOUT_S = 2.0  # an operator command waits this long for the router
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -29,23 +32,54 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--run", help="a run folder of `swarm up` (its connection.json)")
     parser.add_argument("--json", action="store_true", help="print central's status as JSON")
-    parser.add_argument("--timeout-s", type=float, default=2.0, help="query timeout (default 2)")
-    add_connection_args(parser)
+    parser.add_argument(
+        "--timeout-s", type=positive_float, default=2.0, help="query timeout (s, > 0; default 2)"
+    )
+    add_connection_args(parser, OPERATOR_CONNECT_TIMEOUT_S)
     return parser
 
 
 def resolve_connection(args: argparse.Namespace) -> None:
-    """Fill --connect/--fleet from a run folder's connection.json when not given."""
+    """Fill --connect/--fleet from a run folder's connection.json when not given. A run that
+    has ended exits at once (code 1), saying so and where its summary is."""
     run = args.run or (LATEST_RUN if args.connect is None and LATEST_RUN.exists() else None)
     if run is None:
         return
     try:
         info = json.loads((Path(run) / "connection.json").read_text())
     except (OSError, ValueError) as err:
-        raise SystemExit(f"swarm status: cannot read {run}/connection.json: {err}") from None
+        raise SystemExit(f"swarm: cannot read {run}/connection.json: {err}") from None
+    ended = run_ended(Path(run), info.get("launcher_pid"))
+    if ended:
+        raise SystemExit(f"swarm: {ended}")
     args.connect = args.connect or [info["endpoint"]]
     if args.fleet == "default":
         args.fleet = info["fleet"]
+
+
+def run_ended(run: Path, launcher_pid: int | None) -> str | None:
+    """Why nothing runs in a `swarm up` run folder any more (None: it may be running): its
+    summary is written, or its launcher is gone."""
+    summary = run / "summary.json"
+    if summary.exists():
+        try:
+            outcome = json.loads(summary.read_text()).get("outcome", "unknown")
+        except (OSError, ValueError):
+            outcome = "unknown"
+        return f"the run in {run} has ended (outcome: {outcome}); its summary is {summary}"
+    if launcher_pid is not None and not _process_exists(int(launcher_pid)):
+        return f"the run in {run} has ended without a summary; its logs are in {run}"
+    return None
+
+
+def _process_exists(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process: it exists
+        return True
+    return True
 
 
 def render(status: CentralStatus, console: Console) -> None:
@@ -61,7 +95,7 @@ def render(status: CentralStatus, console: Console) -> None:
             _num(math.degrees(v.yaw_rad), 0),
             v.mode.value,
             v.task_id or "-",
-            v.health.value,
+            v.health.value if v.alive else "lost",
             _num(v.last_seen_ns / 1e9, 1),
         )
     targets = Table(title="targets")
@@ -83,6 +117,10 @@ def render(status: CentralStatus, console: Console) -> None:
         f"sim time {status.header.stamp_ns / 1e9:.1f} s; coordination "
         f"{status.mode}, objective {status.objective}"
     )
+    if status.warnings:
+        console.print("warnings (newest last):")
+        for warning in status.warnings:
+            console.print(f"  {warning}", markup=False, highlight=False)
 
 
 def _num(value: float, digits: int = 2) -> str:

@@ -168,7 +168,7 @@ class Scenario(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=
     vehicles: tuple[VehicleSpec, ...]
     targets: tuple[TargetSpec, ...] = ()
     description: str = ""
-    seed: int = 0
+    seed: Annotated[int, msgspec.Meta(ge=0, le=2**63 - 1)] = 0
     vehicle: VehicleParams = VehicleParams()
     success: SuccessSpec = SuccessSpec()
     faults: tuple[FaultSpec, ...] = ()
@@ -243,11 +243,16 @@ def convert_section(raw: Any, kind: type[T], text: str, source: str, section: st
         unknown = re.search(r"unknown field `([^`]+)`", message)
         if unknown:
             path = f"{path}.{unknown.group(1)}".lstrip(".")
-        line = _line_of(text, path)
-        where = f"field `{path}`" if path else "top level"
-        at_line = f" (line {line})" if line else ""
-        reason = message.split(" - at `")[0]
-        raise ScenarioError(f"{source}: {where}{at_line}: {reason}") from None
+        raise field_error(text, source, path, message.split(" - at `")[0]) from None
+
+
+def field_error(text: str, source: str, path: str, reason: str) -> ScenarioError:
+    """The error for field `path` (dotted, like `vehicles[1].x_m`) of the scenario `text`:
+    `SOURCE: field `PATH` (line N): REASON`, the line found in the text when it can be."""
+    line = _line_of(text, path) if path else None
+    where = f"field `{path}`" if path else "top level"
+    at_line = f" (line {line})" if line else ""
+    return ScenarioError(f"{source}: {where}{at_line}: {reason}")
 
 
 def _unknown_dataclass_field(raw: Any, kind: Any, path: str) -> str | None:

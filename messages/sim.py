@@ -153,9 +153,28 @@ class InjectFault(msgspec.Struct, frozen=True, kw_only=True):
     relative: bool = True
 
 
+class FaultRefusal(msgspec.Struct, frozen=True, kw_only=True):
+    """An injected fault the sim refused, and why (an unknown vehicle, a kidnap off the map).
+
+    sender / seq: the refused InjectFault's header, so that its sender finds its answer.
+    """
+
+    sender: str
+    seq: int
+    fault: FaultSpec
+    reason: str
+
+
 class FaultList(msgspec.Struct, frozen=True, kw_only=True):
-    """The sim's faults, scheduled and injected, and which are in force now."""
+    """The sim's faults, scheduled and injected, and which are in force now.
+
+    refused: the newest MAX_REFUSALS_LISTED injections the sim refused, oldest first.
+    """
 
     header: Header
     faults: tuple[FaultSpec, ...]
     active: tuple[bool, ...]
+    refused: tuple[FaultRefusal, ...] = ()
+
+
+MAX_REFUSALS_LISTED = 20

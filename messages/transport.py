@@ -12,6 +12,7 @@ import json
 import logging
 import os
 import queue
+import re
 import signal
 import sys
 import threading
@@ -22,6 +23,7 @@ from typing import Any
 import msgspec
 import zenoh
 
+from messages.argtypes import endpoint, positive_float
 from messages.codec import Decoder, Rejections, encode
 from messages.diag import Diagnostics
 from messages.header import Header
@@ -35,13 +37,15 @@ DEFAULT_FLEET = "default"
 RECONNECT = {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 1.5}
 
 
-def add_connection_args(parser: argparse.ArgumentParser) -> None:
-    """The connection flags every process shares (and --log-level)."""
+def add_connection_args(parser: argparse.ArgumentParser, connect_timeout_s: float = 10.0) -> None:
+    """The connection flags every process shares (and --log-level). connect_timeout_s: the
+    default wait for the router (operator commands wait less than processes do)."""
     parser.add_argument("--log-level", default="INFO", help="DEBUG, INFO, WARNING (default INFO)")
     group = parser.add_argument_group("connection")
     group.add_argument(
         "--connect",
         action="append",
+        type=endpoint,
         metavar="ENDPOINT",
         help=f"Zenoh router endpoint to connect to (repeatable; default {DEFAULT_ENDPOINT})",
     )
@@ -58,9 +62,9 @@ def add_connection_args(parser: argparse.ArgumentParser) -> None:
     )
     group.add_argument(
         "--connect-timeout-s",
-        type=float,
-        default=10.0,
-        help="how long to wait for the router at start (default 10 s)",
+        type=positive_float,
+        default=connect_timeout_s,
+        help=f"how long to wait for the router at start (s, > 0; default {connect_timeout_s:g})",
     )
 
 
@@ -89,13 +93,36 @@ def router_config(listen: list[str], config_file: str | None = None) -> zenoh.Co
 
 
 def open_client(args: argparse.Namespace) -> zenoh.Session:
-    """Open a client session from the shared connection flags; raises with a clear message."""
-    config = client_config(args.connect, args.config, args.connect_timeout_s)
+    """Open a client session from the shared connection flags; raises a ConnectionError whose
+    message is one line naming the endpoints."""
+    return open_session(args.connect, args.config, args.connect_timeout_s)
+
+
+def open_session(
+    endpoints: list[str] | None, config_file: str | None = None, connect_timeout_s: float = 10.0
+) -> zenoh.Session:
+    """A client session on `endpoints`; a ConnectionError, one line naming them, if not."""
+    named = ", ".join(endpoints or [DEFAULT_ENDPOINT])
     try:
-        return zenoh.open(config)
+        return zenoh.open(client_config(endpoints, config_file, connect_timeout_s))
     except zenoh.ZError as err:
-        endpoints = ", ".join(args.connect or [DEFAULT_ENDPOINT])
-        raise ConnectionError(f"cannot reach a Zenoh router at {endpoints}: {err}") from None
+        reason = zenoh_reason(err)
+        if "Timeout" in reason or "Unable to connect" in reason:
+            reason = f"no router answered within {connect_timeout_s:g} s"
+        raise ConnectionError(f"cannot reach a Zenoh router at {named}: {reason}") from None
+    except OSError as err:  # the --config file
+        raise ConnectionError(f"cannot read the Zenoh configuration {config_file}: {err}") from None
+
+
+def zenoh_reason(err: Exception) -> str:
+    """Zenoh's error as one line for a user: its own message, without the library's source
+    paths (`at /root/.cargo/.../orchestrator.rs:388.`) or its Rust debug wrapping."""
+    text = str(err)
+    inner = re.search(r'msg: "((?:[^"\\]|\\.)*)"', text)
+    if inner:
+        text = inner.group(1)
+    text = re.sub(r"\s*at \S+\.rs:\d+\.?", "", text)
+    return " ".join(text.split()).rstrip(".:[ ")
 
 
 @dataclass(frozen=True)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import errno
 import json
 import os
 import signal
@@ -28,11 +29,13 @@ import msgspec
 
 from agent.config import agent_config
 from central.config import central_config
+from messages.argtypes import port, positive_float, positive_int
 from messages.central import Assignment
 from messages.keys import Keys
 from messages.scenario import FaultSpec, Scenario, ScenarioError, load_scenario
 from messages.sim import InjectFault, Truth
-from messages.transport import Shell, client_config
+from messages.transport import Shell, open_session
+from messages.validate import check_scenario
 from messages.vehicle import Health, PathPlan, VehicleState
 from sim.config import sim_config
 from sim.monitor import RunMonitor
@@ -56,17 +59,22 @@ def build_parser() -> argparse.ArgumentParser:
         help="scenario TOML file (default: the city-blocks demo)",
     )
     parser.add_argument(
-        "--vehicles", type=int, metavar="N", help="use only the first N vehicles of the scenario"
+        "--vehicles",
+        type=positive_int,
+        metavar="N",
+        help="use only the first N vehicles of the scenario",
     )
     add_time_args(parser)
-    parser.add_argument("--port", type=int, help="router port on 127.0.0.1 (default: a free one)")
+    parser.add_argument(
+        "--port", type=port, help="router port on 127.0.0.1, 1..65535 (default: a free one)"
+    )
     parser.add_argument("--fleet", help="fleet name (default: one of its own per run)")
     parser.add_argument(
         "--runs-dir", type=Path, default=Path("runs"), help="where run folders go (default ./runs)"
     )
     parser.add_argument(
         "--wall-timeout-s",
-        type=float,
+        type=positive_float,
         help="give up after this much wall time (default: from the time limit)",
     )
     parser.add_argument("--quiet", action="store_true", help="no live progress, summary only")
@@ -74,16 +82,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def validate(path: str, vehicles: int | None) -> tuple[Scenario, str]:
-    """Load the scenario and every process's section, so that errors show before anything starts."""
+    """Load the scenario and every process's section, and check that it is possible (with
+    only the first `vehicles` vehicles when given), so that errors show before anything
+    starts."""
     scenario, text = load_scenario(path)
     sim_config(scenario, text, path)
-    agent_config(scenario, text, path)
+    agent = agent_config(scenario, text, path)
     central_config(scenario, text, path)
     if vehicles is not None:
         if not 1 <= vehicles <= len(scenario.vehicles):
             raise ScenarioError(
                 f"--vehicles {vehicles}: the scenario has {len(scenario.vehicles)} vehicles"
             )
+    check_scenario(scenario, text, path, agent.inflation_margin_m, vehicles)
     return scenario, text
 
 
@@ -93,6 +104,19 @@ def trimmed(scenario: Scenario, text: str, vehicles: int | None) -> tuple[Scenar
         return scenario, text
     smaller = msgspec.structs.replace(scenario, vehicles=scenario.vehicles[:vehicles])
     return smaller, msgspec.toml.encode(smaller).decode()
+
+
+def port_problem(port: int) -> str | None:
+    """Why the router could not listen on `port` of 127.0.0.1 (None: it can): bound by
+    another program, or not allowed."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        try:
+            sock.bind(("127.0.0.1", port))
+        except OSError as err:
+            if err.errno == errno.EADDRINUSE:
+                return f"port {port} on 127.0.0.1 is in use by another program"
+            return f"port {port} on 127.0.0.1 cannot be used: {err.strerror}"
+    return None
 
 
 def free_port() -> int:
@@ -194,6 +218,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ScenarioError as err:
         print(f"swarm up: {err}", file=sys.stderr)
         return 2
+    busy = None if args.port is None else port_problem(args.port)
+    if busy:
+        print(
+            f"swarm up: {busy}: choose another --port, or leave it out for a free one",
+            file=sys.stderr,
+        )
+        return 2
     scenario, text = trimmed(scenario, text, args.vehicles)
     fleet_name = args.fleet or f"run{os.getpid()}"
     port = args.port or free_port()
@@ -205,7 +236,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     (run_dir / "connection.json").write_text(
         json.dumps({"endpoint": endpoint, "fleet": fleet_name, "launcher_pid": os.getpid()})
     )
-    _point_latest(args.runs_dir, run_dir)
     stop = threading.Event()
 
     def on_signal(signum: int, _frame: object) -> None:
@@ -233,16 +263,20 @@ def _run(
     stop: threading.Event,
     reporter: Reporter,
 ) -> int:
-    import zenoh
-
     common = ["--connect", endpoint, "--fleet", fleet_name]
     scenario_file = str(run_dir / "scenario.toml")
-    fleet.start("router", "central.router", ["--listen", endpoint, "--fleet", fleet_name])
-    if not wait_for_port(port, 10.0):
+    router = fleet.start("router", "central.router", ["--listen", endpoint, "--fleet", fleet_name])
+    if not wait_for_port(port, 10.0) or router.process.poll() is not None:
         reporter.fail(f"the router did not start on {endpoint}; see {run_dir}/router.log")
         return 1
+    _point_latest(args.runs_dir, run_dir)  # only a run whose router is up becomes the latest
     monitor = RunMonitor(scenario)
-    with zenoh.open(client_config([endpoint])) as session:
+    try:
+        session = open_session([endpoint])
+    except ConnectionError as err:
+        reporter.fail(str(err))
+        return 1
+    with session:
         keys = Keys(fleet_name)
         shell = Shell(session, keys, "cli", f"up{os.getpid()}")
         shell.subscribe(keys.truth, Truth)

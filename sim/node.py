@@ -18,10 +18,12 @@ from messages.keys import Keys
 from messages.scenario import FaultSpec, Scenario
 from messages.sim import (
     MAX_CONTACTS_LISTED,
+    MAX_REFUSALS_LISTED,
     Actuation,
     CameraFrame,
     Clock,
     FaultList,
+    FaultRefusal,
     Fix,
     InjectFault,
     Sensors,
@@ -72,6 +74,8 @@ class SimNode:
     faults: FaultSchedule = field(default_factory=FaultSchedule)
     contacts: ContactTracker = field(default_factory=ContactTracker)
     new_contacts: list[ContactEpisode] = field(default_factory=list)  # since the shell looked
+    refusals: list[FaultRefusal] = field(default_factory=list)  # newest last
+    _handled: set[tuple[str, int]] = field(default_factory=set)  # (sender, seq) injections
     _frames: list[CameraFrame] = field(default_factory=list)  # taken, not yet delivered
 
     def __post_init__(self) -> None:
@@ -149,6 +153,10 @@ class SimNode:
                 vehicle.duty_left = vehicle.duty_right = 0.0  # the vehicle's own watchdog
         for fault in self.faults.fire_once(now_s, "kidnap"):
             vehicle = self.vehicles[fault.vehicle]
+            late = self._kidnap_problem(fault)  # the vehicle moved since it was injected
+            if late:
+                self._refuse(FaultRefusal(sender="sim", seq=0, fault=fault, reason=late))
+                continue
             vehicle.state = replace(
                 vehicle.state,
                 x_m=vehicle.state.x_m + fault.dx_m,
@@ -173,9 +181,47 @@ class SimNode:
             at_s = now_s + (index + 1) * self.config.dt_s / substeps
             self.new_contacts += self.contacts.observe(at_s, ids, positions, radii, half_heights)
 
-    def inject(self, message: InjectFault) -> FaultSpec:
-        """A fault from the operator, from now (relative) or at its absolute sim time."""
-        return self.faults.add(message.fault, self.time_s, message.relative)
+    def inject(self, message: InjectFault) -> FaultSpec | FaultRefusal | None:
+        """A fault from the operator, from now (relative) or at its absolute sim time: the
+        fault as scheduled, a FaultRefusal saying why not (also listed in fault_list()), or
+        None for a repeat of an injection already handled (same sender and seq > 0)."""
+        request = (message.header.sender, message.header.seq)
+        if message.header.seq > 0:
+            if request in self._handled:
+                return None
+            self._handled.add(request)
+        reason = self.fault_problem(message.fault)
+        if reason is None:
+            return self.faults.add(message.fault, self.time_s, message.relative)
+        refusal = FaultRefusal(
+            sender=request[0], seq=request[1], fault=message.fault, reason=reason
+        )
+        self._refuse(refusal)
+        return refusal
+
+    def _refuse(self, refusal: FaultRefusal) -> None:
+        self.refusals.append(refusal)
+        del self.refusals[:-MAX_REFUSALS_LISTED]
+
+    def fault_problem(self, fault: FaultSpec) -> str | None:
+        """Why the sim cannot apply `fault` now (None: it can)."""
+        if fault.vehicle not in self.vehicles:
+            known = ", ".join(str(v) for v in self.vehicles)
+            return f"vehicle {fault.vehicle} does not exist (the vehicles are {known})"
+        return self._kidnap_problem(fault) if fault.kind == "kidnap" else None
+
+    def _kidnap_problem(self, fault: FaultSpec) -> str | None:
+        """A kidnap that would put the vehicle's body off the map or into an obstacle."""
+        state = self.vehicles[fault.vehicle].state
+        x_m, y_m = state.x_m + fault.dx_m, state.y_m + fault.dy_m
+        if not self.world.in_collision(x_m, y_m, self.params.body_radius_m):
+            return None
+        spec = self.world.spec
+        return (
+            f"kidnap by ({fault.dx_m:g}, {fault.dy_m:g}) m would put vehicle {fault.vehicle} at "
+            f"({x_m:.2f}, {y_m:.2f}) m, off the {spec.width_m:g} x {spec.height_m:g} m map or "
+            "into an obstacle"
+        )
 
     def fault_list(self) -> FaultList:
         key = self.keys.faults
@@ -183,6 +229,7 @@ class SimNode:
             header=self.stamper.header(key, self.time_ns),
             faults=tuple(self.faults.faults),
             active=tuple(f.active(self.time_s) for f in self.faults.faults),
+            refused=tuple(self.refusals),
         )
 
     def link_dropped(self, vehicle_id: int) -> bool:

@@ -16,9 +16,11 @@ from collections.abc import Sequence
 import numpy as np
 import zenoh
 
+from agent.config import agent_config
+from messages.argtypes import seed
 from messages.keys import Keys, id_from_key
 from messages.scenario import ScenarioError, load_scenario
-from messages.sim import Actuation, InjectFault
+from messages.sim import Actuation, FaultRefusal, InjectFault
 from messages.transport import (
     Shell,
     add_connection_args,
@@ -26,6 +28,7 @@ from messages.transport import (
     obtain_scenario,
     run_client,
 )
+from messages.validate import check_scenario
 from sim.config import sim_config
 from sim.node import SimNode
 
@@ -68,7 +71,9 @@ def add_time_args(parser: argparse.ArgumentParser) -> None:
     mode.add_argument(
         "--realtime", dest="lockstep", action="store_false", help="the sim steps at wall-clock pace"
     )
-    parser.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
+    parser.add_argument(
+        "--seed", type=seed, help="random seed, 0 or more (default: the scenario's)"
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -83,8 +88,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    try:  # a bad scenario is said before connecting to anything
-        load_scenario(args.scenario)
+    try:  # a bad or impossible scenario is said before connecting to anything
+        scenario, text = load_scenario(args.scenario)
+        margin_m = agent_config(scenario, text, args.scenario).inflation_margin_m
+        check_scenario(scenario, text, args.scenario, margin_m)
     except ScenarioError as err:
         print(f"swarm sim: {err}", file=sys.stderr)
         return 2
@@ -181,7 +188,7 @@ def _collect_lockstep(
             if isinstance(message, Actuation) and message.tick == node.tick:
                 answers[message.vehicle_id] = message
             elif isinstance(message, InjectFault):
-                _LOG.warning("fault injected: %s", node.inject(message))
+                _log_injection(node, message)
     return answers, 0
 
 
@@ -195,8 +202,16 @@ def _collect_until(shell: Shell, node: SimNode, wall_deadline: float) -> dict[in
             if isinstance(item.message, Actuation):
                 answers[item.message.vehicle_id] = item.message
             elif isinstance(item.message, InjectFault):
-                _LOG.warning("fault injected: %s", node.inject(item.message))
+                _log_injection(node, item.message)
     return answers
+
+
+def _log_injection(node: SimNode, message: InjectFault) -> None:
+    result = node.inject(message)
+    if isinstance(result, FaultRefusal):
+        _LOG.warning("fault from %s refused: %s", result.sender, result.reason)
+    elif result is not None:
+        _LOG.warning("fault injected: %s", result)
 
 
 if __name__ == "__main__":
