@@ -15,7 +15,13 @@ from collections.abc import Sequence
 import zenoh
 
 from messages.keys import Keys
-from messages.transport import DEFAULT_ENDPOINT, DEFAULT_FLEET, install_stop_signals, router_config
+from messages.transport import (
+    DEFAULT_ENDPOINT,
+    DEFAULT_FLEET,
+    install_stop_signals,
+    router_config,
+    zenoh_reason,
+)
 from messages.transport import setup_logging as _setup_logging
 
 _LOG = logging.getLogger("zenswarm.router")
@@ -53,7 +59,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         session = zenoh.open(router_config(listen, args.config))
     except zenoh.ZError as err:
-        print(f"swarm router: cannot listen on {', '.join(listen)}: {err}", file=sys.stderr)
+        reason = zenoh_reason(err)
+        print(f"swarm router: cannot listen on {', '.join(listen)}: {reason}", file=sys.stderr)
         return 3
     stop = threading.Event()
     install_stop_signals(stop)

@@ -73,3 +73,11 @@ def test_a_wrong_length_fails_and_the_table_says_so(tmp_path: Path) -> None:
 def test_a_missing_file_is_a_clear_error(tmp_path: Path) -> None:
     result = _plan("--map", str(tmp_path / "absent.map"))
     assert result.returncode == 2 and "absent.map" in result.stderr
+
+
+def test_a_bucket_the_file_lacks_is_refused(tmp_path: Path) -> None:
+    map_path = _write_benchmark(tmp_path, wrong_last=False)  # buckets 0, 1, 2
+    result = _plan("--map", str(map_path), "--bucket", "999")
+    assert result.returncode == 2
+    assert "no bucket [999] in the .scen file (its buckets: 0..2)" in result.stderr
+    assert _plan("--map", str(map_path), "--bucket", "-1", "--json").returncode == 0

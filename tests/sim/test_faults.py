@@ -11,7 +11,7 @@ import pytest
 from messages.header import Header
 from messages.keys import Keys
 from messages.scenario import FaultSpec, Scenario
-from messages.sim import Actuation, CameraFrame, InjectFault, Sensors
+from messages.sim import Actuation, CameraFrame, FaultRefusal, InjectFault, Sensors
 from sim.config import sim_config
 from sim.node import SimNode
 
@@ -171,3 +171,45 @@ def test_camera_frames_arrive_late_but_stamped_when_taken() -> None:
         sim.advance({})
     assert len(delivered) == 17  # frames of 0.0 .. 1.6 s; later ones are still on their way
     assert all(sent - taken == 300_000_000 for sent, taken in delivered)
+
+
+def _inject(sim: SimNode, seq: int, **fault: object) -> object:
+    header = Header(stamp_ns=0, sender="cli/fault/1", seq=seq)
+    return sim.inject(InjectFault(header=header, fault=FaultSpec(**fault)))  # type: ignore[arg-type]
+
+
+def test_a_fault_for_an_unknown_vehicle_is_refused_with_the_reason() -> None:
+    sim = node()  # vehicles 1 and 2
+    refusal = _inject(sim, 5, kind="wheel_blocked", vehicle=9)
+    assert isinstance(refusal, FaultRefusal)
+    assert "vehicle 9 does not exist (the vehicles are 1, 2)" in refusal.reason
+    listing = sim.fault_list()
+    assert listing.faults == () and listing.refused == (refusal,)
+    assert (refusal.sender, refusal.seq) == ("cli/fault/1", 5)
+
+
+@pytest.mark.parametrize(
+    ("dx_m", "dy_m", "accepted"),
+    [
+        (50.0, 0.0, False),  # vehicle 1 at x = 5 on a 20 m map: x = 55 is off it
+        (-4.95, 0.0, False),  # x = 0.05 < body_radius_m 0.09: the body leaves the map
+        (-4.9, 0.0, True),  # x = 0.1 >= 0.09: inside
+        (3.0, 4.0, True),
+    ],
+)
+def test_a_kidnap_off_the_map_is_refused(dx_m: float, dy_m: float, accepted: bool) -> None:
+    sim = node()
+    result = _inject(sim, 1, kind="kidnap", vehicle=1, dx_m=dx_m, dy_m=dy_m)
+    assert isinstance(result, FaultSpec) is accepted
+    drive(sim, 0.2, (0.0, 0.0))
+    x_m = sim.vehicles[1].state.x_m
+    assert x_m == pytest.approx(5.0 + dx_m if accepted else 5.0, abs=1e-6)
+    if not accepted:
+        assert isinstance(result, FaultRefusal) and "off the 20 x 20 m map" in result.reason
+
+
+def test_a_repeated_injection_is_applied_once() -> None:
+    sim = node()
+    assert isinstance(_inject(sim, 3, kind="camera_dropout", vehicle=2), FaultSpec)
+    assert _inject(sim, 3, kind="camera_dropout", vehicle=2) is None
+    assert len(sim.fault_list().faults) == 1
