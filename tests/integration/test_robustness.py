@@ -92,6 +92,42 @@ def test_every_process_survives_bad_input(processes: Processes, tmp_path: Path) 
         assert process.poll() is None, "a process died of bad input"
     _check_status_cli(endpoint, fleet)
     _check_operator_commands(endpoint, fleet)
+    _check_lost_vehicle_in_status(endpoint, fleet, agents[2])
+
+
+def _swarm(endpoint: str, fleet: str, *args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "central.cli", *args, "--connect", endpoint, "--fleet", fleet],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+
+
+def _check_lost_vehicle_in_status(
+    endpoint: str, fleet: str, agent3: subprocess.Popen[bytes]
+) -> None:
+    """Vehicle 3, given a point to go to, loses its agent (kill -9): `swarm status`'s tables
+    show it lost and print central's warning that its target was taken back."""
+    sent = _swarm(endpoint, fleet, "goto", "--vehicle", "3", "10.2", "7.0", "--id", "far")
+    assert sent.returncode == 0, sent.stderr
+
+    def vehicle3() -> dict:
+        status = json.loads(_swarm(endpoint, fleet, "status", "--json").stdout)
+        return next(v for v in status["vehicles"] if v["vehicle_id"] == 3) | status
+
+    wait_until(lambda: vehicle3()["task_id"], 30, "vehicle 3 to have a task")
+    agent3.kill()
+    agent3.wait(timeout=10)
+    warned = wait_until(
+        lambda: [w for w in vehicle3()["warnings"] if "vehicle 3:" in w], 30, "a warning"
+    )
+    table = _swarm(endpoint, fleet, "status")
+    assert table.returncode == 0, table.stderr
+    row = next(line for line in table.stdout.splitlines() if line.split()[1:2] == ["3"])
+    assert " lost " in row and " ok " not in row
+    assert str(warned[0]) in table.stdout  # type: ignore[index]
 
 
 def _check_operator_commands(endpoint: str, fleet: str) -> None:
@@ -111,8 +147,18 @@ def _check_operator_commands(endpoint: str, fleet: str) -> None:
         "fault", "inject", "camera_bias", "--vehicle", "2", "--dx", "0.05", "--duration", "1"
     )
     assert injected.returncode == 0 and "injected camera_bias into vehicle 2" in injected.stdout
+    # the sim refuses what it cannot do and says why; the CLI reports it (exit 2)
+    unknown = swarm("fault", "inject", "wheel_blocked", "--vehicle", "9")
+    assert unknown.returncode == 2
+    assert "the sim refused it: vehicle 9 does not exist (the vehicles are 1, 2, 3, 4)" in (
+        unknown.stderr
+    )
+    away = swarm("fault", "inject", "kidnap", "--vehicle", "1", "--dx", "50")  # map: 10.8 m
+    assert away.returncode == 2 and "off the 10.8 x 7.6 m map" in away.stderr, away.stderr
     listing = swarm("fault", "list")
     assert listing.returncode == 0 and "camera_bias" in listing.stdout
+    assert "refused: kidnap for vehicle 1" in listing.stdout
+    assert "kidnap" not in listing.stdout.split("refused:")[0]  # not among the faults
     switched = swarm("mode", "auction", "--objective", "minmax")
     assert switched.returncode == 0, switched.stderr
     status = json.loads(swarm("status", "--json").stdout)
