@@ -75,6 +75,7 @@ class SimNode:
     contacts: ContactTracker = field(default_factory=ContactTracker)
     new_contacts: list[ContactEpisode] = field(default_factory=list)  # since the shell looked
     refusals: list[FaultRefusal] = field(default_factory=list)  # newest last
+    new_refusals: list[FaultRefusal] = field(default_factory=list)  # since the shell looked
     _handled: set[tuple[str, int]] = field(default_factory=set)  # (sender, seq) injections
     _frames: list[CameraFrame] = field(default_factory=list)  # taken, not yet delivered
 
@@ -201,6 +202,7 @@ class SimNode:
 
     def _refuse(self, refusal: FaultRefusal) -> None:
         self.refusals.append(refusal)
+        self.new_refusals.append(refusal)
         del self.refusals[:-MAX_REFUSALS_LISTED]
 
     def fault_problem(self, fault: FaultSpec) -> str | None:

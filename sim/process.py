@@ -158,6 +158,9 @@ def _run(shell: Shell, node: SimNode, peers: AlivePeers, time_limit_s: float) ->
                 contact.depth_m,
             )
         node.new_contacts.clear()
+        for refusal in node.new_refusals:
+            _LOG.warning("fault from %s refused: %s", refusal.sender, refusal.reason)
+        node.new_refusals.clear()
         latest = {} if node.lockstep else latest
     _LOG.info(
         "sim stopped at t=%.2f s, %d ticks (%d late)", node.time_s, node.tick, node.late_ticks
@@ -207,10 +210,9 @@ def _collect_until(shell: Shell, node: SimNode, wall_deadline: float) -> dict[in
 
 
 def _log_injection(node: SimNode, message: InjectFault) -> None:
+    """Inject; a refusal is logged by the loop with the others (node.new_refusals)."""
     result = node.inject(message)
-    if isinstance(result, FaultRefusal):
-        _LOG.warning("fault from %s refused: %s", result.sender, result.reason)
-    elif result is not None:
+    if result is not None and not isinstance(result, FaultRefusal):
         _LOG.warning("fault injected: %s", result)
 
 

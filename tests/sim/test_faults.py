@@ -213,3 +213,12 @@ def test_a_repeated_injection_is_applied_once() -> None:
     assert isinstance(_inject(sim, 3, kind="camera_dropout", vehicle=2), FaultSpec)
     assert _inject(sim, 3, kind="camera_dropout", vehicle=2) is None
     assert len(sim.fault_list().faults) == 1
+
+
+def test_a_scenario_kidnap_that_would_leave_the_map_is_refused_when_due() -> None:
+    sim = node({"kind": "kidnap", "vehicle": 1, "at_s": 0.5, "dx_m": -10.0})  # x = 5 - 10 < 0
+    drive(sim, 1.0, (0.0, 0.0))
+    assert sim.vehicles[1].state.x_m == pytest.approx(5.0, abs=1e-6)
+    (refusal,) = sim.fault_list().refused
+    assert refusal.sender == "sim" and refusal.fault.kind == "kidnap"
+    assert sim.new_refusals == [refusal]  # for the process to log
