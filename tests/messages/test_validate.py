@@ -23,8 +23,9 @@ from sim.launcher import validate
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "sim" / "scenarios"
 TEXT = (SCENARIOS / "city_blocks.toml").read_text()
-# The default inflation: body_radius_m 0.09 (the file) + inflation_margin_m 0.11 (AgentConfig).
-INFLATION_M = 0.09 + 0.11
+# Binary-exact radii, so that a point exactly at the inflation distance is exactly there:
+BODY_M, MARGIN_M = 0.125, 0.125
+INFLATION_M = BODY_M + MARGIN_M  # 0.25 m
 
 CASES = [
     # (what, old text, new text, the edited field, the line of `new` it is on, words)
@@ -89,7 +90,7 @@ def _one_vehicle_at(x_m: float, y_m: float) -> Scenario:
             "map": {"width_m": 10.0, "height_m": 10.0, "obstacles": [
                 {"xmin_m": 4.0, "ymin_m": 4.0, "xmax_m": 6.0, "ymax_m": 6.0, "known": False}
             ]},
-            "vehicle": {"body_radius_m": 0.09},
+            "vehicle": {"body_radius_m": BODY_M},
             "vehicles": [{"id": 1, "x_m": x_m, "y_m": y_m}],
         },
         Scenario,
@@ -104,13 +105,13 @@ def _one_vehicle_at(x_m: float, y_m: float) -> Scenario:
         (10.0 - INFLATION_M, 1.0, True),
         (4.0 - INFLATION_M, 5.0, True),  # exactly the inflation from the (unknown) box's side
         (4.0 - INFLATION_M + 0.01, 5.0, False),
-        (4.0 - 0.15, 4.0 - 0.15, True),  # off its corner by 0.15 * sqrt(2) = 0.212 m > 0.2
-        (4.0 - 0.14, 4.0 - 0.14, False),  # 0.14 * sqrt(2) = 0.198 m < 0.2
+        (4.0 - 0.18, 4.0 - 0.18, True),  # off its corner by 0.18 * sqrt(2) = 0.255 m > 0.25
+        (4.0 - 0.17, 4.0 - 0.17, False),  # 0.17 * sqrt(2) = 0.240 m < 0.25
         (math.nan, 1.0, False),
     ],
 )
 def test_the_clearance_is_the_inflation(x_m: float, y_m: float, possible: bool) -> None:
-    problems = scenario_problems(_one_vehicle_at(x_m, y_m), 0.11)
+    problems = scenario_problems(_one_vehicle_at(x_m, y_m), MARGIN_M)
     assert (problems == []) is possible, problems
 
 
@@ -151,3 +152,10 @@ def test_the_sim_refuses_an_impossible_scenario_before_connecting(tmp_path: Path
     assert result.returncode == 2, result.stderr
     assert result.stderr.strip().splitlines() == [result.stderr.strip()]  # one line
     assert "field `vehicles[0].x_m`" in result.stderr and "inside map.obstacles[0]" in result.stderr
+
+
+def test_a_negative_seed_in_the_file_names_its_line() -> None:
+    text = TEXT.replace("seed = 7", "seed = -1", 1)
+    line = text[: text.index("seed = -1")].count("\n") + 1
+    with pytest.raises(ScenarioError, match=rf"field `seed` \(line {line}\): Expected `int` >= 0"):
+        load_scenario_text(text, "seed.toml")
