@@ -11,6 +11,8 @@ import math
 import re
 from collections.abc import Callable
 
+from messages.keys import Keys
+
 # <protocol>/<address>[?metadata][#config], as Zenoh spells endpoints (tcp/127.0.0.1:7447)
 _ENDPOINT = re.compile(r"^[a-z][a-z0-9+-]*/[^/?#\s][^\s]*$")
 MAX_SEED = 2**63 - 1  # the seeds numpy's default_rng and msgspec ints both take
@@ -61,4 +63,13 @@ def endpoint(text: str) -> str:
         raise argparse.ArgumentTypeError(
             f"{text!r} is not a Zenoh endpoint: write <protocol>/<address>, like tcp/127.0.0.1:7447"
         )
+    return text
+
+
+def fleet(text: str) -> str:
+    """A fleet name that can be a key expression's chunk (messages.keys.Keys says which)."""
+    try:
+        Keys(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
     return text

@@ -23,7 +23,7 @@ from typing import Any
 import msgspec
 import zenoh
 
-from messages.argtypes import endpoint, positive_float
+from messages.argtypes import endpoint, fleet, positive_float
 from messages.codec import Decoder, Rejections, encode
 from messages.diag import Diagnostics
 from messages.header import Header
@@ -51,6 +51,7 @@ def add_connection_args(parser: argparse.ArgumentParser, connect_timeout_s: floa
     )
     group.add_argument(
         "--fleet",
+        type=fleet,
         default=os.environ.get("ZENSWARM_FLEET", DEFAULT_FLEET),
         help="fleet name: swarms on one router with different fleets never mix "
         "(default: $ZENSWARM_FLEET or 'default')",

@@ -29,7 +29,7 @@ import msgspec
 
 from agent.config import agent_config
 from central.config import central_config
-from messages.argtypes import port, positive_float, positive_int
+from messages.argtypes import fleet, port, positive_float, positive_int
 from messages.central import Assignment
 from messages.keys import Keys
 from messages.scenario import FaultSpec, Scenario, ScenarioError, load_scenario
@@ -68,7 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--port", type=port, help="router port on 127.0.0.1, 1..65535 (default: a free one)"
     )
-    parser.add_argument("--fleet", help="fleet name (default: one of its own per run)")
+    parser.add_argument("--fleet", type=fleet, help="fleet name (default: one of its own per run)")
     parser.add_argument(
         "--runs-dir", type=Path, default=Path("runs"), help="where run folders go (default ./runs)"
     )

@@ -29,6 +29,8 @@ CASES: list[tuple[str, Main, list[str], str]] = [
     ("status --timeout-s", status_main, ["--timeout-s", "-2"], "argument --timeout-s: -2 is out"),
     ("connect timeout", status_main, ["--connect-timeout-s", "-1"], "it must be > 0"),
     ("connect timeout nan", mode_main, ["auto", "--connect-timeout-s", "nan"], "not a finite"),
+    ("fleet", status_main, ["--fleet", "a/b"], "argument --fleet: fleet name 'a/b' must be"),
+    ("up fleet", up_main, ["--fleet", "*"], "argument --fleet: fleet name '*' must be"),
     ("connect garbage", status_main, ["--connect", "garbage"], "'garbage' is not a Zenoh endpoint"),
     ("fault --vehicle", fault_main, ["inject", "kidnap", "--vehicle", "0"], "--vehicle: 0 is out"),
     ("fault --scale", fault_main, [*FAULT, "--scale", "-1"], "argument --scale: -1 is out"),
