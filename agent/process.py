@@ -25,6 +25,7 @@ from messages.transport import (
     obtain_scenario,
     run_client,
 )
+from messages.validate import check_scenario
 from messages.vehicle import Intent
 
 _LOG = logging.getLogger("zenswarm.agent")
@@ -52,7 +53,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     scenario, text, source = obtain_scenario(session, keys, args.scenario, args.connect_timeout_s)
-    node = AgentNode(args.vehicle_id, scenario, agent_config(scenario, text, source), keys)
+    config = agent_config(scenario, text, source)
+    check_scenario(scenario, text, source, config.inflation_margin_m)  # impossible: exit 2
+    node = AgentNode(args.vehicle_id, scenario, config, keys)
     shell = Shell(session, keys, "agent", args.vehicle_id)
     install_stop_signals(shell.stop)
     link = SimLink(shell, args.vehicle_id)

@@ -183,6 +183,12 @@ class CentralNode:
         if not (math.isfinite(message.x_m) and math.isfinite(message.y_m)):
             _LOG.warning("operator target %s: position not finite, ignored", message.target_id)
             return
+        if self.is_free is not None and not self.is_free(message.x_m, message.y_m):
+            self.warn(
+                f"operator target {message.target_id} at ({message.x_m:.2f}, {message.y_m:.2f}) "
+                "is off the map or inside an obstacle: refused"
+            )
+            return
         self.targets[message.target_id] = TargetRecord(
             message.target_id,
             message.x_m,
