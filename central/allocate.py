@@ -6,33 +6,66 @@ target (Fig. 2); an auction while there are no more targets than units, so that 
 target re-runs the allocation of all known ones and keeps it coherent (II.C.2); routes of many
 targets per unit beyond that, by the improved auction that replaced the genetic algorithm for
 real time, with a min-sum or a min-max objective (Fig. 4, IV.B).
+
+Options (`RouteOptions`): closed tours (each unit's path lengths from the targets back to its
+home; a route's length then includes the way home), a range per unit (the longest route it
+may fly, m), and whether every unit must take a target. A target no unit can reach within its
+range, alone on its route, is left unassigned with the reason; so is a target dropped from a
+route the solver could not fit within range (the longest such routes shed the targets that
+shorten them most). Every plan returned is within its unit's range.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from central.assignment.auction import InfeasibleAssignment, auction_assign
 from central.assignment.closest import closest_unit
 from central.assignment.multi_auction import solve_multi_auction
-from central.assignment.routes import Objective, RoutingProblem, distances, route_lengths
+from central.assignment.routes import (
+    Objective,
+    Routes,
+    RoutingProblem,
+    distances,
+    route_length,
+    route_lengths,
+)
 
 Point = tuple[float, float]
 BIG_M = 1e9  # cost of a dummy unit: a target it gets is left for later
+UNREACHABLE = "no unit can reach it"
+OUT_OF_RANGE = "beyond every unit's range"
+NO_ROOM = "no route within range could take it"
+
+
+@dataclass(frozen=True)
+class RouteOptions:
+    """return_costs: unit -> its path length (m) from each target back home, in target
+    order, for closed tours (None: open paths). max_route_m: unit -> the longest route it may
+    fly (m; absent: no limit). min_targets_per_unit: 1 if every unit must take a target (for
+    routes). seed: of the Generator the route search draws from."""
+
+    return_costs: Mapping[int, Sequence[float]] | None = None
+    max_route_m: Mapping[int, float] = field(default_factory=dict)
+    min_targets_per_unit: int = 0
+    seed: int = 0
 
 
 @dataclass(frozen=True)
 class Allocation:
     """plans: unit -> target ids in visiting order (units given nothing are absent).
-    route_lengths_m: unit -> its plan's length from the bids and target-to-target lengths."""
+    route_lengths_m: unit -> its plan's length from the bids and target-to-target lengths
+    (with the way home for closed tours). unassigned: target id -> why no unit was given it
+    (range or reachability; targets merely waiting for a free unit are not listed)."""
 
     method: str
     plans: dict[int, tuple[str, ...]]
     route_lengths_m: dict[int, float]
+    unassigned: dict[str, str] = field(default_factory=dict)
 
 
 def choose_method(mode: str, targets: int, units: int) -> str:
@@ -51,6 +84,7 @@ def allocate(
     target_xy: Sequence[Point],
     start_costs: Mapping[int, Sequence[float]],
     between: Callable[[Sequence[Point]], np.ndarray],
+    options: RouteOptions = RouteOptions(),
 ) -> Allocation:
     """start_costs: unit -> its path length to each target (inf: unreachable), in target order.
     between(points): the (n, n) path lengths between target positions."""
@@ -58,15 +92,49 @@ def allocate(
     method = choose_method(mode, len(target_ids), len(units))
     if not units or not target_ids:
         return Allocation(method, {}, {})
-    costs = np.array([start_costs[u] for u in units], dtype=float).reshape(len(units), -1)
-    if method == "closest":
-        plans = _closest(units, costs, target_ids)
-    elif method == "auction":
-        plans = _auction(units, costs, target_ids)
+    start = np.array([start_costs[u] for u in units], dtype=float).reshape(len(units), -1)
+    back = None
+    if options.return_costs is not None:
+        back = np.array([options.return_costs[u] for u in units], dtype=float).reshape(start.shape)
+    limits = np.array([options.max_route_m.get(u, math.inf) for u in units], dtype=float)
+    alone = start + (0.0 if back is None else back)  # a route of this target only
+    unassigned = _out_of_reach(target_ids, alone, limits)
+    usable = [c for c in range(len(target_ids)) if target_ids[c] not in unassigned]
+    single = np.where(alone <= limits[:, None], alone, math.inf)[:, usable]
+    ids = [target_ids[c] for c in usable]
+    if method in ("closest", "auction"):
+        chosen = _closest if method == "closest" else _auction
+        plans = chosen(units, single, ids)
+        lengths = _single_lengths(plans, units, alone, target_ids)
     else:
-        plans = _routes(units, costs, target_ids, target_xy, between, objective)
-    lengths = _lengths(plans, units, costs, target_ids, target_xy, between)
-    return Allocation(method, plans, lengths)
+        problem = RoutingProblem(
+            start[:, usable],
+            np.asarray(between([target_xy[c] for c in usable])).reshape(len(usable), -1),
+            None if back is None else back[:, usable],
+            limits if np.isfinite(limits).any() else None,
+            options.min_targets_per_unit,
+        )
+        plans, lengths, dropped = _routes(units, problem, ids, objective, options.seed)
+        unassigned.update(dict.fromkeys(dropped, NO_ROOM))
+    return Allocation(method, plans, lengths, unassigned)
+
+
+def _out_of_reach(
+    target_ids: Sequence[str], alone: np.ndarray, limits: np.ndarray
+) -> dict[str, str]:
+    """Targets no unit can serve even alone: unreachable, or beyond every unit's range."""
+    reasons = {}
+    for column, target in enumerate(target_ids):
+        trips = alone[:, column]
+        if not np.isfinite(trips).any():
+            reasons[target] = UNREACHABLE
+        elif not (trips <= limits).any():
+            row = int(np.argmin(trips - limits))
+            reasons[target] = (
+                f"{OUT_OF_RANGE} (unit's shortest route to it {trips[row]:.1f} m, "
+                f"range {limits[row]:.1f} m)"
+            )
+    return reasons
 
 
 def _closest(units: list[int], costs: np.ndarray, target_ids: Sequence[str]) -> dict:
@@ -83,6 +151,8 @@ def _closest(units: list[int], costs: np.ndarray, target_ids: Sequence[str]) -> 
 def _auction(units: list[int], costs: np.ndarray, target_ids: Sequence[str]) -> dict:
     """One target per unit, minimum total; targets beyond the units (or unreachable) wait."""
     n_units, n_targets = costs.shape
+    if n_targets == 0:
+        return {}
     finite = np.where(np.isfinite(costs), costs, BIG_M)
     padded = finite
     if n_units < n_targets:  # dummy units take the targets left for later
@@ -100,44 +170,53 @@ def _auction(units: list[int], costs: np.ndarray, target_ids: Sequence[str]) -> 
 
 def _routes(
     units: list[int],
-    costs: np.ndarray,
+    problem: RoutingProblem,
     target_ids: Sequence[str],
-    target_xy: Sequence[Point],
-    between: Callable[[Sequence[Point]], np.ndarray],
     objective: Objective,
-) -> dict:
-    reachable = [c for c in range(len(target_ids)) if np.isfinite(costs[:, c]).any()]
-    if not reachable:
-        return {}
-    problem = RoutingProblem(
-        costs[:, reachable], np.asarray(between([target_xy[c] for c in reachable]))
-    )
-    routes = solve_multi_auction(problem, objective)
-    return {
-        units[u]: tuple(target_ids[reachable[t]] for t in route)
-        for u, route in enumerate(routes)
-        if route
+    seed: int,
+) -> tuple[dict[int, tuple[str, ...]], dict[int, float], list[str]]:
+    """Plans by the improved auction, their lengths, and the targets dropped to bring routes
+    within range."""
+    if problem.targets == 0:
+        return {}, {}, []
+    routes = solve_multi_auction(problem, objective, np.random.default_rng(seed))
+    dropped = [target_ids[t] for t in _fit_in_range(problem, routes)]
+    found = route_lengths(problem, routes)
+    plans = {units[u]: tuple(target_ids[t] for t in r) for u, r in enumerate(routes) if r}
+    lengths = {
+        units[u]: float(found[u]) for u, r in enumerate(routes) if r and np.isfinite(found[u])
     }
+    return plans, lengths, dropped
 
 
-def _lengths(
+def _fit_in_range(problem: RoutingProblem, routes: Routes) -> list[int]:
+    """Drop targets (in place) from routes over their unit's range, each time the one whose
+    removal shortens its route most; returns the targets dropped. Bounded: one a step."""
+    if problem.max_route_m is None:
+        return []
+    dropped = []
+    for u, route in enumerate(routes):
+        limit = float(problem.max_route_m[u])
+        while route and route_length(problem, u, route) > limit:
+            saved = [
+                route_length(problem, u, route)
+                - route_length(problem, u, route[:i] + route[i + 1 :])
+                for i in range(len(route))
+            ]
+            dropped.append(route.pop(int(np.argmax(saved))))
+    return dropped
+
+
+def _single_lengths(
     plans: dict[int, tuple[str, ...]],
     units: list[int],
-    costs: np.ndarray,
+    alone: np.ndarray,
     target_ids: Sequence[str],
-    target_xy: Sequence[Point],
-    between: Callable[[Sequence[Point]], np.ndarray],
 ) -> dict[int, float]:
+    """Lengths of one-target plans: the unit's path to it (and home, for closed tours)."""
     index = {t: i for i, t in enumerate(target_ids)}
-    multi = any(len(plan) > 1 for plan in plans.values())
-    matrix = np.asarray(between(list(target_xy))) if multi else np.zeros((len(target_ids),) * 2)
-    problem = RoutingProblem(costs, matrix)
     rows = {u: r for r, u in enumerate(units)}
-    routes: list[list[int]] = [[] for _ in units]
-    for unit, plan in plans.items():
-        routes[rows[unit]] = [index[t] for t in plan]
-    lengths = route_lengths(problem, routes)
-    return {u: float(lengths[rows[u]]) for u in plans if math.isfinite(lengths[rows[u]])}
+    return {u: float(alone[rows[u], index[p[0]]]) for u, p in plans.items()}
 
 
 def warm_up_allocators() -> None:

@@ -24,7 +24,7 @@ from collections.abc import Callable
 import numpy as np
 from numba import njit
 
-from central.assignment.multi_auction import finite_costs
+from central.assignment.multi_auction.legs import finite_costs
 from central.assignment.routes import OBJECTIVES, TIE_WEIGHT, Objective, Routes, RoutingProblem
 
 GROUP = 8  # tournament group size: one survivor and its 7 mutants

@@ -27,11 +27,16 @@ TIE_WEIGHT = 1e-6
 class RoutingProblem:
     """start_costs: (units, targets), unit u's start to target t. target_costs: (targets,
     targets), target a to target b. return_costs: (units, targets), target t back to unit
-    u's depot, for closed tours; None for open paths. Unreachable pairs are +inf."""
+    u's depot, for closed tours; None for open paths. Unreachable pairs are +inf.
+    max_route_m: (units,) each unit's range (m; +inf for none), None for no ranges.
+    min_targets_per_unit: 1 if every unit must take at least one target (mTSPLib's MinSum
+    rule), 0 if a unit may stay at base (its empty route costs nothing)."""
 
     start_costs: np.ndarray
     target_costs: np.ndarray
     return_costs: np.ndarray | None = None
+    max_route_m: np.ndarray | None = None
+    min_targets_per_unit: int = 0
 
     def __post_init__(self) -> None:
         units, targets = np.shape(self.start_costs)
@@ -39,6 +44,10 @@ class RoutingProblem:
             raise ValueError(f"target_costs must be ({targets}, {targets})")
         if self.return_costs is not None and np.shape(self.return_costs) != (units, targets):
             raise ValueError(f"return_costs must be ({units}, {targets})")
+        if self.max_route_m is not None and np.shape(self.max_route_m) != (units,):
+            raise ValueError(f"max_route_m must be ({units},)")
+        if self.min_targets_per_unit not in (0, 1):
+            raise ValueError("min_targets_per_unit must be 0 or 1")
 
     @property
     def units(self) -> int:

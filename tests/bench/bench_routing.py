@@ -124,7 +124,7 @@ def warm_up() -> float:
     began = time.perf_counter()
     problem = random_instance(3, 12, 0)
     for objective in OBJECTIVES:
-        solve_multi_auction(problem, objective)
+        solve_multi_auction(problem, objective, np.random.default_rng(0))
         solve_ga(problem, objective, np.random.default_rng(0), 10)
     return time.perf_counter() - began
 
@@ -133,8 +133,12 @@ def solvers(
     problem: RoutingProblem, objective: Objective, seed: int, ga_generations: int
 ) -> dict[str, Callable[[], Routes]]:
     return {
-        "auction (no improve)": partial(solve_multi_auction, problem, objective, improve=False),
-        "auction (improved)": partial(solve_multi_auction, problem, objective),
+        "auction (no improve)": partial(
+            solve_multi_auction, problem, objective, np.random.default_rng(seed), improve=False
+        ),
+        "auction (improved)": partial(
+            solve_multi_auction, problem, objective, np.random.default_rng(seed)
+        ),
         f"GA {ga_generations} gen": partial(
             solve_ga, problem, objective, np.random.default_rng(seed), ga_generations
         ),
@@ -222,12 +226,14 @@ def mtsplib_table() -> None:
         for m in SALESMEN:
             row = reference[f"{name}-m{m}"]
             problem = depot_problem(points, m)
-            lengths, minmax_s = timed(partial(solve_multi_auction, problem, "minmax"), problem)
+            lengths, minmax_s = timed(
+                partial(solve_multi_auction, problem, "minmax", np.random.default_rng(0)), problem
+            )
             makespan = float(lengths.max())
             offset = 4.0 * float(problem.start_costs.max())
             forced = depot_problem(points, m, offset)
             routes_began = time.perf_counter()
-            routes = solve_multi_auction(forced, "minsum")
+            routes = solve_multi_auction(forced, "minsum", np.random.default_rng(0))
             minsum_s = time.perf_counter() - routes_began
             check_routes(problem, routes)
             total = float(route_lengths(problem, routes).sum())

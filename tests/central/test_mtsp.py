@@ -106,7 +106,7 @@ def test_auction_is_near_optimal_on_small_instances(
     optimal = 0
     for case in CASES:
         problem = small_problem(*case)
-        routes = solve_multi_auction(problem, objective)
+        routes = solve_multi_auction(problem, objective, np.random.default_rng(0))
         check_routes(problem, routes)
         value, optimum = cost(problem, routes, objective), optima[case][objective]
         assert value >= optimum * (1 - 1e-9), "better than brute force: the oracle is wrong"
@@ -165,7 +165,7 @@ def test_ga_fitness_is_the_cost_of_the_split_routes() -> None:
 
 Solver = Callable[[RoutingProblem, Objective], Routes]
 SOLVERS: dict[str, Solver] = {
-    "auction": lambda p, o: solve_multi_auction(p, o),
+    "auction": lambda p, o: solve_multi_auction(p, o, np.random.default_rng(0)),
     "ga": lambda p, o: solve_ga(p, o, np.random.default_rng(1), 400, 40),
 }
 
@@ -208,8 +208,16 @@ def test_improvement_never_hurts() -> None:
     for seed in range(6):
         problem = small_problem(seed, 4, 25, seed % 2 == 1, "asym" if seed % 3 else "euclid")
         for objective in OBJECTIVES:
-            plain = cost(problem, solve_multi_auction(problem, objective, improve=False), objective)
-            improved = cost(problem, solve_multi_auction(problem, objective), objective)
+            plain = cost(
+                problem,
+                solve_multi_auction(problem, objective, np.random.default_rng(0), improve=False),
+                objective,
+            )
+            improved = cost(
+                problem,
+                solve_multi_auction(problem, objective, np.random.default_rng(0)),
+                objective,
+            )
             assert improved <= plain + 1e-9
 
 
@@ -222,7 +230,7 @@ def test_unreachable_legs_are_avoided() -> None:
     blocked = RoutingProblem(start, between)
     for objective in OBJECTIVES:
         for routes in (
-            solve_multi_auction(blocked, objective),
+            solve_multi_auction(blocked, objective, np.random.default_rng(0)),
             solve_ga(blocked, objective, np.random.default_rng(0), 300, 40),
         ):
             assert routes[0] == [] and np.isfinite(cost(blocked, routes, objective))
@@ -231,7 +239,9 @@ def test_unreachable_legs_are_avoided() -> None:
 def test_deterministic() -> None:
     problem = small_problem(4, 5, 30, False, "euclid")
     for objective in OBJECTIVES:
-        assert solve_multi_auction(problem, objective) == solve_multi_auction(problem, objective)
+        assert solve_multi_auction(
+            problem, objective, np.random.default_rng(0)
+        ) == solve_multi_auction(problem, objective, np.random.default_rng(0))
         first = solve_ga(problem, objective, np.random.default_rng(9), 50)
         assert first == solve_ga(problem, objective, np.random.default_rng(9), 50)
 
@@ -252,8 +262,10 @@ def test_ga_stops_when_asked() -> None:
 def test_bad_input_is_refused() -> None:
     problem = small_problem(0, 2, 4, False, "euclid")
     with pytest.raises(ValueError):
-        solve_multi_auction(problem, "fastest")  # type: ignore[arg-type]
+        solve_multi_auction(problem, "fastest", np.random.default_rng(0))  # type: ignore[arg-type]
     with pytest.raises(ValueError):
         solve_ga(problem, "fastest", np.random.default_rng(0))  # type: ignore[arg-type]
     with pytest.raises(ValueError):
-        solve_multi_auction(RoutingProblem(-np.ones((1, 2)), np.zeros((2, 2))), "minsum")
+        solve_multi_auction(
+            RoutingProblem(-np.ones((1, 2)), np.zeros((2, 2))), "minsum", np.random.default_rng(0)
+        )
