@@ -20,6 +20,8 @@ class CentralConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fi
         others' go on) loses its tasks.
     mode: the coordination mode at start (see messages.central.CoordinationMode).
     objective: for auction and routes, "minsum" (energy) or "minmax" (time).
+    return_to_base: routes are closed tours; each unit flies home after its last target and
+        lands there (central/homing.py).
     """
 
     bid_deadline_s: Positive = 2.0
@@ -28,6 +30,7 @@ class CentralConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fi
     state_timeout_s: Positive = 5.0
     mode: CoordinationMode = "auto"
     objective: ObjectiveName = "minsum"
+    return_to_base: bool = False
 
 
 def central_config(scenario: Scenario, text: str = "", source: str = "<scenario>") -> CentralConfig:

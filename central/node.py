@@ -22,6 +22,7 @@ import numpy as np
 from central.allocate import allocate, euclidean_matrix
 from central.assignment.rendezvous import Candidate, plan_rendezvous
 from central.config import CentralConfig
+from central.homing import Homing
 from central.registry import (
     BidRound,
     Point,
@@ -61,8 +62,10 @@ class CentralNode:
         targets: Sequence[TargetSpec] = (),
         priorities: Mapping[int, int] | None = None,
         between: Callable[[Sequence[Point]], np.ndarray] = euclidean_matrix,
+        ranges_m: Mapping[int, float] | None = None,
     ) -> None:
         self.config = config
+        self.homing = Homing(config.return_to_base, dict(ranges_m or {}))
         self.keys = keys
         self.mode, self.objective = config.mode, config.objective
         self.target_specs = {t.id: t for t in targets}
@@ -115,6 +118,10 @@ class CentralNode:
             case VehicleState():
                 self.sim_ns = max(self.sim_ns, message.header.stamp_ns)
                 self._on_state(message)
+                self.homing.note_position(message.vehicle_id, (message.x_m, message.y_m))
+                if self.homing.reached_home(message.vehicle_id, message.visited_ids):
+                    landing = self._command_land(now_s, self.vehicles[message.vehicle_id])
+                    return landing + self.tick(now_s)
             case Bid():
                 current = self.round
                 if (
@@ -361,14 +368,20 @@ class CentralNode:
             ]
             for v, c in costs.items()
         }
+        options, between = self.homing.options(
+            sorted(lengths), [t.xy for t in targets], self.between
+        )
         allocation = allocate(
             self.mode,
             self.objective,
             [t.target_id for t in targets],
             [t.xy for t in targets],
             lengths,
-            self.between,
+            between,
+            options,
         )
+        for target_id, why in allocation.unassigned.items():
+            _LOG.info("target %s left unassigned: %s", target_id, why)
         out: list[tuple[str, Any]] = []
         planned = {t for plan in allocation.plans.values() for t in plan}
         for target in targets:
@@ -438,11 +451,18 @@ class CentralNode:
         header = self.stamper.header(self.keys.command(record.vehicle_id), self.sim_ns)
         vehicle_id, command_id = record.vehicle_id, self._next_command
         self._next_command += 1
-        if not plan:
+        home = self.homing.home_stop(vehicle_id, command_id) if not arrive_at_ns else None
+        if not plan and home is None:
             if not had_plan:
                 return []
             record.command = Release(header=header, vehicle_id=vehicle_id, command_id=command_id)
-        elif len(plan) == 1:
+        elif not plan and home is not None:  # its targets went to others: fly home
+            if not had_plan:
+                return []
+            record.command = FollowRoute(
+                header=header, vehicle_id=vehicle_id, command_id=command_id, stops=(home,)
+            )
+        elif len(plan) == 1 and home is None:
             target = self.targets[plan[0]]
             record.command = GoTo(
                 header=header,
@@ -457,7 +477,7 @@ class CentralNode:
             stops = tuple(
                 RouteStop(target_id=t, x_m=self.targets[t].x_m, y_m=self.targets[t].y_m)
                 for t in plan
-            )
+            ) + ((home,) if home is not None else ())
             record.command = FollowRoute(
                 header=header, vehicle_id=vehicle_id, command_id=command_id, stops=stops
             )

@@ -58,6 +58,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
         scenario.targets,
         {v.id: v.priority for v in scenario.vehicles},
         costs.between,
+        {v.id: v.max_route_m for v in scenario.vehicles if v.max_route_m is not None},
     )
     lock = threading.Lock()  # the status queryable reads the node from Zenoh's thread
     shell = Shell(session, keys, "central", 0)

@@ -63,13 +63,15 @@ class VehicleParams(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fi
 
 class VehicleSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
     """One vehicle: its id (>= 1), start pose in the world frame, and priority (higher arrives
-    first at a staggered rendezvous; ties by id)."""
+    first at a staggered rendezvous; ties by id); max_route_m: the longest route its battery
+    allows (m, the way home included for closed tours; central plans within it)."""
 
     id: Annotated[int, msgspec.Meta(ge=1, le=9999)]
     x_m: float
     y_m: float
     yaw_rad: float = 0.0
     priority: int = 0
+    max_route_m: PositiveFloat | None = None  # range on its battery (m); None: no limit
 
 
 class TargetSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):

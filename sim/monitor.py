@@ -15,7 +15,7 @@ import msgspec
 from messages.central import Assignment
 from messages.scenario import Scenario
 from messages.sim import Truth
-from messages.vehicle import Health, PathPlan, VehicleState
+from messages.vehicle import Health, Mode, PathPlan, VehicleState
 
 NS = 1e9
 
@@ -200,7 +200,13 @@ class RunMonitor:
 
     @property
     def success(self) -> bool:
-        return len(self.reached()) == len(self.targets)
+        """Every target reached; with central's return_to_base, also every vehicle that
+        visited a stop landed (at home, where central lands it)."""
+        if len(self.reached()) != len(self.targets):
+            return False
+        if not self.scenario.central.get("return_to_base", False):
+            return True
+        return all(s.mode == Mode.LANDED for s in self.states.values() if s.visited_ids)
 
     @property
     def timed_out(self) -> bool:
