@@ -4,8 +4,12 @@ PROBLEM.json: {"units": [[x, y], ...], "targets": [[x, y], ...], "objective": "m
 "minmax"} and optionally "map" (a MovingAI .map file, whose x is the column and y the row as
 in .scen files, or a scenario .toml whose known obstacles are inflated for its vehicles),
 "cell_m" (metres per MovingAI cell, default 1: cell (col, row) covers [col, col+1) x
-[row, row+1) metres) and "closed" (tours back to each unit's start, default false). Without a
-map, costs are straight-line distances. Positions are metres.
+[row, row+1) metres), "closed" (tours back to each unit's start, default false),
+"max_route_m" (each unit's range in metres, the way home included for closed tours: one number
+for all or a list, one per unit; default none) and "min_targets_per_unit" (1: every unit must
+take a target, the mTSPLib MinSum rule; default 0: a unit may stay at base). Without a map,
+costs are straight-line distances. Positions are metres. Targets left out are listed in
+"unassigned" with the reason in "unassigned_reasons".
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ import math
 import sys
 import time
 from collections.abc import Sequence
+from functools import partial
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -25,7 +30,7 @@ import numpy as np
 from agent.config import agent_config
 from agent.planning.grid import GridSpec, OccupancyGrid, scenario_grid
 from agent.planning.movingai import MapFormatError, load_map
-from central.allocate import allocate
+from central.allocate import RouteOptions, allocate
 from central.assignment.routes import Objective, RoutingProblem, cost, route_lengths
 from central.costs import PlannerCosts
 from messages.scenario import ScenarioError, load_scenario
@@ -41,6 +46,8 @@ class Problem(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     map: str | None = None
     cell_m: Annotated[float, msgspec.Meta(gt=0)] = 1.0
     closed: bool = False
+    max_route_m: Annotated[float, msgspec.Meta(gt=0)] | list[float] | None = None
+    min_targets_per_unit: Annotated[int, msgspec.Meta(ge=0, le=1)] = 0
 
 
 class ProblemError(ValueError):
@@ -80,11 +87,27 @@ def build_parser() -> argparse.ArgumentParser:
 
 def read_problem(path: Path) -> Problem:
     try:
-        return msgspec.json.decode(path.read_bytes(), type=Problem)
+        problem = msgspec.json.decode(path.read_bytes(), type=Problem)
     except OSError as err:
         raise ProblemError(f"cannot read {path}: {err.strerror}") from None
     except (msgspec.ValidationError, msgspec.DecodeError) as err:
         raise ProblemError(f"{path}: {err}") from None
+    ranges = problem.max_route_m
+    if isinstance(ranges, list) and (
+        len(ranges) != len(problem.units) or any(r <= 0 for r in ranges)
+    ):
+        raise ProblemError(f"{path}: max_route_m must have one positive range per unit")
+    return problem
+
+
+def unit_ranges(problem: Problem) -> dict[int, float]:
+    """Unit index -> its range (m); empty without ranges."""
+    ranges = problem.max_route_m
+    if ranges is None:
+        return {}
+    if isinstance(ranges, list):
+        return dict(enumerate(float(r) for r in ranges))
+    return dict.fromkeys(range(len(problem.units)), float(ranges))
 
 
 def cost_model(problem: Problem, base: Path) -> PlannerCosts:
@@ -116,8 +139,17 @@ def solve(
     began = time.perf_counter()
     start = costs.from_to(units, targets)
     between = costs.between(targets)
-    routing = RoutingProblem(start, between, start.copy() if problem.closed else None)
+    back = costs.from_to(units, targets) if problem.closed else None  # symmetric path lengths
+    ranges = unit_ranges(problem)
+    routing = RoutingProblem(
+        start,
+        between,
+        back,
+        np.array([ranges.get(u, math.inf) for u in range(len(units))]) if ranges else None,
+        problem.min_targets_per_unit,
+    )
     solved = time.perf_counter()
+    reasons: dict[str, str] = {}
     if method == "ga":
         from central.assignment.mtsp_ga import solve_ga
 
@@ -133,14 +165,22 @@ def solve(
     else:
         mode = "routes" if method == "multi-auction" else method
         ids = [str(i) for i in range(len(targets))]
+        options = RouteOptions(
+            return_costs=None if back is None else {u: list(back[u]) for u in range(len(units))},
+            max_route_m=ranges,
+            min_targets_per_unit=problem.min_targets_per_unit,
+            seed=seed,
+        )
         allocation = allocate(
             mode,
             objective,
             ids,
             targets,
             {u: list(start[u]) for u in range(len(units))},
-            lambda _points: between,
+            partial(among, between, {xy: i for i, xy in reversed(list(enumerate(targets)))}),
+            options,
         )
+        reasons = allocation.unassigned
         routes = [[int(t) for t in allocation.plans.get(u, ())] for u in range(len(units))]
         chosen = "multi-auction" if allocation.method == "routes" else allocation.method
     solve_s = time.perf_counter() - solved
@@ -154,10 +194,18 @@ def solve(
         "total": float(lengths.sum()),
         "longest": float(lengths.max(initial=0.0)),
         "unassigned": [t for t in range(len(targets)) if t not in served],
+        "unassigned_reasons": {t: reasons[t] for t in sorted(reasons, key=int)},
         "cost": cost(routing, routes, objective),
         "costs_s": solved - began,
         "solve_s": solve_s,
     }
+
+
+def among(between: np.ndarray, index: dict[tuple[float, float], int], points: Sequence) -> Any:
+    """The rows and columns of `between` for these target points (the allocator asks for the
+    targets it routes, a subset when some are out of range)."""
+    rows = [index[(float(x), float(y))] for x, y in points]
+    return between[np.ix_(rows, rows)]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
