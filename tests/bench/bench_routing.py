@@ -17,10 +17,7 @@ Needs OR-Tools in the venv (`pip install ortools`; a benchmark peer, not a depen
 2. mTSPLib (eil51, berlin52, eil76, rat99 with m = 2, 3, 5, 7): single depot (city 1), closed
    tours, real-valued Euclidean lengths, compared with mtsplib_reference_values.csv (min-max
    lower bound 2 x farthest city, OR-Tools 5 s upper bounds). mTSPLib's MinSum requires every
-   salesman to visit at least one city; our allocator may leave units out, so for that table
-   a constant K is added to every city-to-city leg (a solution with r used routes pays
-   K * (cities - r), so with K above twice the farthest depot distance using all salesmen
-   always pays), and lengths are recomputed without it.
+   salesman to visit at least one city: that table solves with min_targets_per_unit = 1.
 Data: $ZENSWARM_DATA or ../shared/data (the mTSPLib part is skipped, with a reason, if absent).
 Nothing here asserts on time; the figures are printed.
 """
@@ -198,14 +195,13 @@ def read_tsplib(path: Path) -> np.ndarray:
     return np.array(points)
 
 
-def depot_problem(points: np.ndarray, salesmen: int, leg_offset: float = 0.0) -> RoutingProblem:
-    """Closed tours from city 1 (the depot) for every salesman; leg_offset is added to every
-    city-to-city leg."""
+def depot_problem(points: np.ndarray, salesmen: int) -> RoutingProblem:
+    """Closed tours from city 1 (the depot) for every salesman."""
     depot, cities = points[0], points[1:]
     from_depot = np.hypot(*(cities - depot).T)
     between = np.hypot(*(cities[:, None, :] - cities[None, :, :]).transpose(2, 0, 1))
     start = np.tile(from_depot, (salesmen, 1))
-    return RoutingProblem(start, between + leg_offset, start.copy())
+    return RoutingProblem(start, between, start.copy())
 
 
 def mtsplib_table() -> None:
@@ -230,8 +226,9 @@ def mtsplib_table() -> None:
                 partial(solve_multi_auction, problem, "minmax", np.random.default_rng(0)), problem
             )
             makespan = float(lengths.max())
-            offset = 4.0 * float(problem.start_costs.max())
-            forced = depot_problem(points, m, offset)
+            forced = RoutingProblem(  # mTSPLib's MinSum: every salesman visits a city
+                problem.start_costs, problem.target_costs, problem.return_costs, None, 1
+            )
             routes_began = time.perf_counter()
             routes = solve_multi_auction(forced, "minsum", np.random.default_rng(0))
             minsum_s = time.perf_counter() - routes_began

@@ -17,6 +17,11 @@ tests/central/test_mdmtsp_data.py):
 - Barreto: plain Euclidean; the results table gives it to one decimal (LKH's tour files
   hold it x100 and rounded per leg, which is why its "LKH" column differs in the last digit).
 - Prodhon and Tuzun: each leg is ceil(100 x Euclidean), an integer; values are integers.
+- Or117-14-f (Barreto, no best known value): not plain Euclidean (its published tour measures
+  77616 so, against LKH's 8345.2); left unsettled, printed without a gap.
+The Tuzun table gives LKH-3's values only (no separate best known column); they are used as
+the best known values. Its P122122 has no published tour, and P133112 two (the shorter is
+taken).
 """
 
 from __future__ import annotations
@@ -66,7 +71,7 @@ def read_dat(path: Path, set_name: str) -> Instance:
 def leg_lengths(set_name: str, a_xy: np.ndarray, b_xy: np.ndarray) -> np.ndarray:
     """Leg lengths under the set's convention (see the module docstring)."""
     plain = distances(a_xy, b_xy)
-    return plain if set_name == "Barreto" else np.ceil(100.0 * plain - 1e-9)
+    return plain if set_name == "Barreto" else np.ceil(100.0 * plain)
 
 
 def routing_problem(instance: Instance) -> RoutingProblem:
@@ -77,11 +82,17 @@ def routing_problem(instance: Instance) -> RoutingProblem:
 
 
 def best_known(folder: Path, set_name: str) -> dict[str, float]:
-    """Instance name -> best known value from the set's results table (instances marked "-"
-    have none and are left out)."""
+    """Instance name -> best known value from the set's results table. Barreto and Prodhon
+    rows are `name BKS LKH gap` (instances marked "-" have none and are left out); Tuzun rows
+    are `name n m LKH`, whose LKH-3 value is the best known there."""
+    row = (
+        r"\s*(\S+)\s+\d+\s+\d+\s+([\d.]+)\s*$"
+        if set_name == "Tuzun"
+        else r"\s*(\S+)\s+([\d.]+)\s+[\d.]+\s+-?[\d.]+\s*$"
+    )
     values = {}
     for line in (folder / "RESULTS" / RESULT_FILES[set_name]).read_text().splitlines():
-        match = re.match(r"\s*(\S+)\s+([\d.]+)\s+[\d.]+\s+-?[\d.]+\s*$", line)
+        match = re.match(row, line)
         if match:
             name = TABLE_NAMES.get(match.group(1), match.group(1))
             values[name] = float(match.group(2))
@@ -111,11 +122,13 @@ def tour_routes(path: Path, depots: int, customers: int) -> list[list[int]]:
 
 
 def tour_files(folder: Path, set_name: str) -> dict[str, tuple[Path, int]]:
-    """Instance name -> (tour file, the length in its name, in the transform's units)."""
-    found = {}
-    for path in (folder / "TOURS" / set_name).glob("*.tour"):
+    """Instance name -> (tour file, the length in its name, in the transform's units); of
+    two tours for one instance (Tuzun P133112 has two), the shorter."""
+    found: dict[str, tuple[Path, int]] = {}
+    for path in sorted((folder / "TOURS" / set_name).glob("*.tour")):
         name, length = path.name.split(".")[:2]
-        found[name] = (path, int(length))
+        if name not in found or int(length) < found[name][1]:
+            found[name] = (path, int(length))
     return found
 
 
