@@ -29,8 +29,9 @@ RECREATE_NOISE = 0.2  # bids of the re-auction are scaled by a random factor in 
 EMPTY_EVERY = 5  # every 5th ruin empties a whole route, whose unit then may not bid
 # a worse solution is accepted within this fraction of the best: for min-sum 5 % (the least
 # worst gap on the Barreto set over seeds 0-2 among 1, 3 and 5 %, tests/bench/bench_mdmtsp.py),
-# for min-max 1 % (its mTSPLib figures in tests/bench/bench_routing.py)
-ACCEPT_MINSUM, ACCEPT_MINMAX = 0.05, 0.01
+# for min-max 2 % (mTSPLib mean gap to OR-Tools 5 s -6.98 %, against -6.83 % with 1 %,
+# tests/bench/bench_routing.py)
+ACCEPT_MINSUM, ACCEPT_MINMAX = 0.05, 0.02
 
 
 @njit(cache=True)
