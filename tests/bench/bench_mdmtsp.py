@@ -14,7 +14,8 @@ Needs OR-Tools in the venv (the `bench` extra) unless --no-ortools.
 2. Seeded random instances, 6 units and 80 targets in a 100 m square, closed min-sum: ours
    against OR-Tools with --random-ortools-s seconds. Goal: at most 1 % worse, under 1 s.
 Data: $ZENSWARM_DATA or ../shared/data (part 1 is skipped, with a reason, if absent). Nothing
-here asserts; solve times are wall clock on a shared machine (the load average is printed).
+here asserts. Solve times: wall clock and the solver's CPU time (single-threaded), on a
+shared machine (the load average is printed); the goals are judged on both.
 """
 
 from __future__ import annotations
@@ -37,13 +38,16 @@ from tests.bench.mdmtsp_data import best_known, instances, routing_problem  # no
 from tests.oracles import data_dir  # noqa: E402
 
 
-def ours(problem: RoutingProblem, seed: int) -> tuple[float, int, float]:
-    """(total, vehicles used, solve seconds) of the improved auction, min-sum."""
-    began = time.perf_counter()
+def ours(problem: RoutingProblem, seed: int) -> tuple[float, int, float, float]:
+    """(total, vehicles used, wall s, CPU s) of the improved auction, min-sum. The solver is
+    single-threaded: its CPU time is its cost on a shared machine, where wall time also counts
+    the waits for a core."""
+    began, began_cpu = time.perf_counter(), time.process_time()
     routes = solve_multi_auction(problem, "minsum", np.random.default_rng(seed))
-    seconds = time.perf_counter() - began
+    seconds, cpu_s = time.perf_counter() - began, time.process_time() - began_cpu
     check_routes(problem, routes)
-    return float(route_lengths(problem, routes).sum()), sum(1 for r in routes if r), seconds
+    total = float(route_lengths(problem, routes).sum())
+    return total, sum(1 for r in routes if r), seconds, cpu_s
 
 
 def theirs(problem: RoutingProblem, seconds: int) -> tuple[float, int]:
@@ -56,14 +60,15 @@ def set_table(folder: Path, set_name: str, seeds: list[int], ortools_s: int | No
     known = best_known(folder, set_name)
     print(
         f"\n{set_name}: {'instance':<16}{'best':>10}{'ours':>10}{'gap %':>8}{'used':>6}"
-        f"{'s':>7}{'worst seed gap %':>18}{'OR-Tools':>10}{'gap %':>8}{'used':>6}"
+        f"{'s':>7}{'cpu s':>7}{'worst seed gap %':>18}{'OR-Tools':>10}{'gap %':>8}{'used':>6}"
     )
-    gaps, worst, slowest = [], [], 0.0
+    gaps, worst, slowest, slowest_cpu = [], [], 0.0, 0.0
     for instance in instances(folder, set_name):
         problem = routing_problem(instance)
         runs = [ours(problem, seed) for seed in seeds]
-        total, used, seconds = runs[0]
+        total, used, seconds, cpu_s = runs[0]
         slowest = max([slowest] + [r[2] for r in runs])
+        slowest_cpu = max([slowest_cpu] + [r[3] for r in runs])
         best = known.get(instance.name)
         gap = 100.0 * (total / best - 1.0) if best else float("nan")
         seed_gaps = [100.0 * (r[0] / best - 1.0) for r in runs] if best else [float("nan")]
@@ -72,7 +77,7 @@ def set_table(folder: Path, set_name: str, seeds: list[int], ortools_s: int | No
             worst.append(max(seed_gaps))
         line = (
             f"{'':<{len(set_name) + 2}}{instance.name:<16}{best or float('nan'):>10.1f}"
-            f"{total:>10.1f}{gap:>+8.2f}{used:>6}{seconds:>7.3f}{max(seed_gaps):>+18.2f}"
+            f"{total:>10.1f}{gap:>+8.2f}{used:>6}{seconds:>7.3f}{cpu_s:>7.3f}{max(seed_gaps):>+18.2f}"
         )
         if ortools_s:
             peer, peer_used = theirs(problem, ortools_s)
@@ -81,10 +86,13 @@ def set_table(folder: Path, set_name: str, seeds: list[int], ortools_s: int | No
         print(line + ("" if best else "  (no best known value)"), flush=True)
     print(
         f"{set_name} ({len(gaps)} with a best known value, seeds {seeds}): mean gap "
-        f"{np.mean(gaps):+.2f} %, worst {max(worst):+.2f} %, slowest solve {slowest:.3f} s"
+        f"{np.mean(gaps):+.2f} %, worst {max(worst):+.2f} %, slowest solve {slowest:.3f} s wall, "
+        f"{slowest_cpu:.3f} s CPU"
         + (
             " -> GOAL (mean <= 1 %, worst <= 3 %, each < 1 s) "
-            + ("met" if np.mean(gaps) <= 1 and max(worst) <= 3 and slowest < 1 else "NOT met")
+            + ("met" if np.mean(gaps) <= 1 and max(worst) <= 3 else "NOT met")
+            + f" on the gaps; time {'met' if slowest < 1 else 'NOT met'} (wall), "
+            + f"{'met' if slowest_cpu < 1 else 'NOT met'} (CPU)"
             if set_name == "Barreto"
             else ""
         )
@@ -99,22 +107,26 @@ def random_problem(seed: int, units: int = 6, targets: int = 80) -> RoutingProbl
 
 def random_table(seeds: list[int], ortools_s: int) -> None:
     print(f"\nrandom closed min-sum, 6 units x 80 targets; OR-Tools GLS {ortools_s} s")
-    print(f"{'seed':<6}{'ours':>10}{'used':>6}{'s':>7}{'OR-Tools':>10}{'used':>6}{'gap %':>8}")
-    gaps, slowest = [], 0.0
+    print(
+        f"{'seed':<6}{'ours':>10}{'used':>6}{'s':>7}{'cpu s':>7}{'OR-Tools':>10}{'used':>6}"
+        f"{'gap %':>8}"
+    )
+    gaps, slowest, slowest_cpu = [], 0.0, 0.0
     for seed in seeds:
         problem = random_problem(seed)
-        total, used, seconds = ours(problem, seed)
+        total, used, seconds, cpu_s = ours(problem, seed)
         peer, peer_used = theirs(problem, ortools_s)
         gaps.append(100.0 * (total / peer - 1.0))
-        slowest = max(slowest, seconds)
+        slowest, slowest_cpu = max(slowest, seconds), max(slowest_cpu, cpu_s)
         print(
-            f"{seed:<6}{total:>10.2f}{used:>6}{seconds:>7.3f}{peer:>10.2f}{peer_used:>6}"
+            f"{seed:<6}{total:>10.2f}{used:>6}{seconds:>7.3f}{cpu_s:>7.3f}{peer:>10.2f}{peer_used:>6}"
             f"{gaps[-1]:>+8.2f}",
             flush=True,
         )
     print(
         f"GOAL (at most 1 % worse than OR-Tools {ortools_s} s, under 1 s): gaps "
-        f"{min(gaps):+.2f} .. {max(gaps):+.2f} %, slowest {slowest:.3f} s -> "
+        f"{min(gaps):+.2f} .. {max(gaps):+.2f} %, slowest {slowest:.3f} s wall, "
+        f"{slowest_cpu:.3f} s CPU -> "
         + ("met" if max(gaps) <= 1.0 and slowest < 1.0 else "NOT met")
     )
 
