@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import sys
 import threading
 import time
@@ -58,7 +59,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
         scenario.targets,
         {v.id: v.priority for v in scenario.vehicles},
         costs.between,
-        {v.id: v.max_route_m for v in scenario.vehicles if v.max_route_m is not None},
+        {v.id: v.max_route_m for v in scenario.vehicles if math.isfinite(v.max_route_m)},
     )
     lock = threading.Lock()  # the status queryable reads the node from Zenoh's thread
     shell = Shell(session, keys, "central", 0)

@@ -8,6 +8,7 @@ so that a typo is reported with the section and field it is in.
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 import tomllib
 import typing
@@ -71,7 +72,7 @@ class VehicleSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fiel
     y_m: float
     yaw_rad: float = 0.0
     priority: int = 0
-    max_route_m: PositiveFloat | None = None  # range on its battery (m); None: no limit
+    max_route_m: PositiveFloat = math.inf  # range on its battery (m); inf: no limit
 
 
 class TargetSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):

@@ -107,3 +107,23 @@ def test_every_route_gets_a_fresh_home_stop() -> None:
     assert (first.x_m, first.y_m) == (1.0, 2.0) and first.target_id != second.target_id
     assert not homing.reached_home(3, (first.target_id,))  # only the last one sent counts
     assert homing.reached_home(3, (first.target_id, second.target_id))
+
+
+def test_central_plans_within_each_unit_s_range() -> None:
+    """Ranges from the scenario (max_route_m): unit 1 may fly 6 m, unit 2 20 m, closed tours.
+    A at (2, 1) is a 4.5 m round trip for unit 1; C at (8, 1), 4.5 m for unit 2; F at
+    (30, 0) is a 40 m round trip for unit 2 (60 m for unit 1): beyond every range, so it is
+    given to nobody and stays pending."""
+    config = CentralConfig(mode="routes", objective="minsum", return_to_base=True)
+    central = CentralNode(config, KEYS, ranges_m={1: 6.0, 2: 20.0})
+    for vid, xy in STARTS.items():
+        central.on_alive(vid, True)
+        central.handle(0.0, located(vid, xy))
+    out = allocate_round(central, {"A": (2.0, 1.0), "C": (8.0, 1.0), "F": (30.0, 0.0)})
+    routes = {
+        m.vehicle_id: [s.target_id for s in m.stops[:-1]] for _, m in of_type(out, FollowRoute)
+    }
+    assert routes == {1: ["A"], 2: ["C"]}
+    (assignment,) = [m for _, m in of_type(out, Assignment)]
+    assert all(assignment.route_lengths_m[v] <= r for v, r in ((1, 6.0), (2, 20.0)))
+    assert central.targets["F"].status == "pending"
