@@ -138,51 +138,20 @@ def solve(
     targets = [(float(x), float(y)) for x, y in problem.targets]
     began = time.perf_counter()
     start = costs.from_to(units, targets)
-    between = costs.between(targets)
-    back = costs.from_to(units, targets) if problem.closed else None  # symmetric path lengths
     ranges = unit_ranges(problem)
     routing = RoutingProblem(
         start,
-        between,
-        back,
+        costs.between(targets),
+        start.copy() if problem.closed else None,  # path lengths are symmetric
         np.array([ranges.get(u, math.inf) for u in range(len(units))]) if ranges else None,
         problem.min_targets_per_unit,
     )
     solved = time.perf_counter()
     reasons: dict[str, str] = {}
     if method == "ga":
-        from central.assignment.mtsp_ga import solve_ga
-
-        deadline = time.monotonic() + time_limit_s
-        routes = solve_ga(
-            routing,
-            objective,
-            np.random.default_rng(seed),
-            generations=10**9,
-            should_stop=lambda: time.monotonic() >= deadline,
-        )
-        chosen = "ga"
+        routes, chosen = _genetic(routing, objective, time_limit_s, seed), "ga"
     else:
-        mode = "routes" if method == "multi-auction" else method
-        ids = [str(i) for i in range(len(targets))]
-        options = RouteOptions(
-            return_costs=None if back is None else {u: list(back[u]) for u in range(len(units))},
-            max_route_m=ranges,
-            min_targets_per_unit=problem.min_targets_per_unit,
-            seed=seed,
-        )
-        allocation = allocate(
-            mode,
-            objective,
-            ids,
-            targets,
-            {u: list(start[u]) for u in range(len(units))},
-            partial(among, between, {xy: i for i, xy in reversed(list(enumerate(targets)))}),
-            options,
-        )
-        reasons = allocation.unassigned
-        routes = [[int(t) for t in allocation.plans.get(u, ())] for u in range(len(units))]
-        chosen = "multi-auction" if allocation.method == "routes" else allocation.method
+        routes, chosen, reasons = _allocated(routing, method, objective, seed, targets, ranges)
     solve_s = time.perf_counter() - solved
     lengths = route_lengths(routing, routes)
     served = {t for r in routes for t in r}
@@ -199,6 +168,55 @@ def solve(
         "costs_s": solved - began,
         "solve_s": solve_s,
     }
+
+
+def _genetic(
+    routing: RoutingProblem, objective: Objective, time_limit_s: float, seed: int
+) -> list[list[int]]:
+    """The GA for time_limit_s of wall time (it ignores ranges)."""
+    from central.assignment.mtsp_ga import solve_ga
+
+    deadline = time.monotonic() + time_limit_s
+    return solve_ga(
+        routing,
+        objective,
+        np.random.default_rng(seed),
+        generations=10**9,
+        should_stop=lambda: time.monotonic() >= deadline,
+    )
+
+
+def _allocated(
+    routing: RoutingProblem,
+    method: Method,
+    objective: Objective,
+    seed: int,
+    targets: list[tuple[float, float]],
+    ranges: dict[int, float],
+) -> tuple[list[list[int]], str, dict[str, str]]:
+    """Central's allocator (as `central.allocate`): routes, the method it chose, and the
+    reasons of the targets it left."""
+    ids = [str(i) for i in range(len(targets))]
+    back = routing.return_costs
+    options = RouteOptions(
+        return_costs=None if back is None else dict(enumerate(back.tolist())),
+        max_route_m=ranges,
+        min_targets_per_unit=routing.min_targets_per_unit,
+        seed=seed,
+    )
+    index = {xy: i for i, xy in reversed(list(enumerate(targets)))}
+    allocation = allocate(
+        "routes" if method == "multi-auction" else method,
+        objective,
+        ids,
+        targets,
+        dict(enumerate(routing.start_costs.tolist())),
+        partial(among, routing.target_costs, index),
+        options,
+    )
+    routes = [[int(t) for t in allocation.plans.get(u, ())] for u in range(routing.units)]
+    chosen = "multi-auction" if allocation.method == "routes" else allocation.method
+    return routes, chosen, allocation.unassigned
 
 
 def among(between: np.ndarray, index: dict[tuple[float, float], int], points: Sequence) -> Any:
