@@ -452,15 +452,15 @@ class CentralNode:
         vehicle_id, command_id = record.vehicle_id, self._next_command
         self._next_command += 1
         home = self.homing.home_stop(vehicle_id, command_id) if not arrive_at_ns else None
-        if not plan and home is None:
+        if not plan:
             if not had_plan:
                 return []
-            record.command = Release(header=header, vehicle_id=vehicle_id, command_id=command_id)
-        elif not plan and home is not None:  # its targets went to others: fly home
-            if not had_plan:
-                return []
-            record.command = FollowRoute(
-                header=header, vehicle_id=vehicle_id, command_id=command_id, stops=(home,)
+            record.command = (
+                Release(header=header, vehicle_id=vehicle_id, command_id=command_id)
+                if home is None  # else its targets went to others: it flies home
+                else FollowRoute(
+                    header=header, vehicle_id=vehicle_id, command_id=command_id, stops=(home,)
+                )
             )
         elif len(plan) == 1 and home is None:
             target = self.targets[plan[0]]

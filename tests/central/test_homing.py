@@ -127,3 +127,39 @@ def test_central_plans_within_each_unit_s_range() -> None:
     (assignment,) = [m for _, m in of_type(out, Assignment)]
     assert all(assignment.route_lengths_m[v] <= r for v, r in ((1, 6.0), (2, 20.0)))
     assert central.targets["F"].status == "pending"
+
+
+def test_a_unit_whose_targets_go_to_another_flies_home() -> None:
+    central = fleet(True)
+    first = allocate_round(central, {"A": (2.0, 1.0), "C": (8.0, 1.0)})
+    assert {m.vehicle_id for _, m in of_type(first, FollowRoute)} == {1, 2}
+    central.handle(0.2, located(1, STARTS[1], mode=Mode.GOING, acked=99))
+    central.handle(0.2, located(2, STARTS[2], mode=Mode.GOING, acked=99))
+    frame = CameraFrame(
+        header=header(),
+        capture_ns=2 * 10**9,
+        fixes=(Fix(object_kind="target", object_id="D", x_m=3.0, y_m=1.0),),
+        position_std_m=0.01,
+    )
+    (request,) = [m for _, m in of_type(central.handle(0.3, frame), BidRequest)]
+    assert {t.target_id for t in request.targets} == {"A", "C", "D"}
+    reachable = {"A": 2.2, "C": 8.1, "D": 3.2}
+    for vid in STARTS:  # unit 2 can no longer reach anything: everything goes to unit 1
+        costs = tuple(
+            BidCost(target_id=t, reachable=vid == 1, path_length_m=v if vid == 1 else -1.0)
+            for t, v in reachable.items()
+        )
+        out = central.handle(
+            0.4,
+            Bid(
+                header=header(),
+                vehicle_id=vid,
+                round_id=request.round_id,
+                available=True,
+                costs=costs,
+            ),
+        )
+    routes = {m.vehicle_id: m.stops for _, m in of_type(out, FollowRoute)}
+    (home,) = routes[2]
+    assert is_home_stop(home.target_id) and (home.x_m, home.y_m) == STARTS[2]
+    assert {s.target_id for s in routes[1][:-1]} == {"A", "C", "D"}
