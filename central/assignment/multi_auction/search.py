@@ -25,7 +25,10 @@ from central.assignment.multi_auction.reassign import reassign
 
 # sizes of the neighbourhoods removed by ruin-and-recreate, as fractions of the targets
 RUIN_FRACTIONS = np.array([0.1, 0.2, 0.05, 0.3, 0.15])
-RECREATE_NOISE = 0.2  # bids of the re-auction are scaled by a random factor in 1 +- this
+# bids of the re-auction are scaled by a random factor in 1 +- this: for min-sum 0.3 (on the
+# Barreto set over seeds 0-2 the worst gap 1.8 % against 2.3 % with 0.2, 2.4 % with 0.1), for
+# min-max 0.2 (mTSPLib min-max mean -6.98 % against -6.85 % with 0.3)
+NOISE_MINSUM, NOISE_MINMAX = 0.3, 0.2
 EMPTY_EVERY = 5  # every 5th ruin empties a whole route, whose unit then may not bid
 # a worse solution is accepted within this fraction of the best: for min-sum 5 % (the least
 # worst gap on the Barreto set over seeds 0-2 among 1, 3 and 5 %, tests/bench/bench_mdmtsp.py),
@@ -173,7 +176,18 @@ def improve_routes(
             pending, barred = empty_route(M, routes, sizes, lengths, rng)
         else:
             pending = ruin(M, routes, sizes, lengths, neighbours, count, rng, minmax)
-        auction(M, routes, sizes, lengths, limits, pending, minmax, RECREATE_NOISE, rng, barred)
+        auction(
+            M,
+            routes,
+            sizes,
+            lengths,
+            limits,
+            pending,
+            minmax,
+            NOISE_MINMAX if minmax else NOISE_MINSUM,
+            rng,
+            barred,
+        )
         changed = lengths != before  # the routes that lost or won targets
         local_search(M, routes, sizes, lengths, limits, changed, close, minmax, max_passes, eps)
         value = objective_value(lengths, limits, minmax)
