@@ -4,10 +4,14 @@ PROBLEM.json: {"units": [[x, y], ...], "targets": [[x, y], ...], "objective": "m
 "minmax"} and optionally "map" (a MovingAI .map file, whose x is the column and y the row as
 in .scen files, or a scenario .toml whose known obstacles are inflated for its vehicles),
 "cell_m" (metres per MovingAI cell, default 1: cell (col, row) covers [col, col+1) x
-[row, row+1) metres) and "closed" (tours back to each unit's start, default false). Without a
-map, costs are straight-line distances. Positions are metres. A unit or a target off the map
-or inside an (inflated) obstacle is refused, exit code 2; a target that no unit can reach is
-listed in "unreachable" and said on stderr.
+[row, row+1) metres), "closed" (tours back to each unit's start, default false),
+"max_route_m" (each unit's range in metres, the way home included for closed tours: one number
+for all or a list, one per unit; default none) and "min_targets_per_unit" (1: every unit must
+take a target, the mTSPLib MinSum rule; default 0: a unit may stay at base). Without a map,
+costs are straight-line distances. Positions are metres. A unit or a target off the map or
+inside an (inflated) obstacle is refused, exit code 2; targets left out are listed in
+"unassigned" with the reason in "unassigned_reasons", and those no unit can reach at all in
+"unreachable" (and said on stderr).
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import math
 import sys
 import time
 from collections.abc import Sequence
+from functools import partial
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -27,7 +32,7 @@ import numpy as np
 from agent.config import agent_config
 from agent.planning.grid import GridSpec, OccupancyGrid, scenario_grid
 from agent.planning.movingai import MapFormatError, load_map
-from central.allocate import allocate
+from central.allocate import RouteOptions, allocate
 from central.assignment.routes import Objective, RoutingProblem, cost, route_lengths
 from central.costs import PlannerCosts
 from messages.argtypes import positive_float, seed
@@ -44,6 +49,8 @@ class Problem(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     map: str | None = None
     cell_m: Annotated[float, msgspec.Meta(gt=0)] = 1.0
     closed: bool = False
+    max_route_m: Annotated[float, msgspec.Meta(gt=0)] | list[float] | None = None
+    min_targets_per_unit: Annotated[int, msgspec.Meta(ge=0, le=1)] = 0
 
 
 class ProblemError(ValueError):
@@ -85,11 +92,27 @@ def build_parser() -> argparse.ArgumentParser:
 
 def read_problem(path: Path) -> Problem:
     try:
-        return msgspec.json.decode(path.read_bytes(), type=Problem)
+        problem = msgspec.json.decode(path.read_bytes(), type=Problem)
     except OSError as err:
         raise ProblemError(f"cannot read {path}: {err.strerror}") from None
     except (msgspec.ValidationError, msgspec.DecodeError) as err:
         raise ProblemError(f"{path}: {err}") from None
+    ranges = problem.max_route_m
+    if isinstance(ranges, list) and (
+        len(ranges) != len(problem.units) or any(r <= 0 for r in ranges)
+    ):
+        raise ProblemError(f"{path}: max_route_m must have one positive range per unit")
+    return problem
+
+
+def unit_ranges(problem: Problem) -> dict[int, float]:
+    """Unit index -> its range (m); empty without ranges."""
+    ranges = problem.max_route_m
+    if ranges is None:
+        return {}
+    if isinstance(ranges, list):
+        return dict(enumerate(float(r) for r in ranges))
+    return dict.fromkeys(range(len(problem.units)), float(ranges))
 
 
 def cost_model(problem: Problem, base: Path) -> PlannerCosts:
@@ -122,20 +145,6 @@ def check_positions(problem: Problem, costs: PlannerCosts) -> None:
                 )
 
 
-def _sub_matrix(
-    between: np.ndarray, targets: Sequence[tuple[float, float]]
-) -> Any:  # Callable[[Sequence[Point]], np.ndarray]
-    """between(points) for the allocator: the lengths among the targets it asks about (it
-    may ask about a subset: those some unit can reach), taken from the full matrix."""
-    index = {point: i for i, point in enumerate(targets)}
-
-    def lengths(points: Sequence[tuple[float, float]]) -> np.ndarray:
-        rows = [index[(float(x), float(y))] for x, y in points]
-        return between[np.ix_(rows, rows)]
-
-    return lengths
-
-
 def solve(
     problem: Problem,
     method: Method,
@@ -149,34 +158,20 @@ def solve(
     targets = [(float(x), float(y)) for x, y in problem.targets]
     began = time.perf_counter()
     start = costs.from_to(units, targets)
-    between = costs.between(targets)
-    routing = RoutingProblem(start, between, start.copy() if problem.closed else None)
+    ranges = unit_ranges(problem)
+    routing = RoutingProblem(
+        start,
+        costs.between(targets),
+        start.copy() if problem.closed else None,  # path lengths are symmetric
+        np.array([ranges.get(u, math.inf) for u in range(len(units))]) if ranges else None,
+        problem.min_targets_per_unit,
+    )
     solved = time.perf_counter()
+    reasons: dict[str, str] = {}
     if method == "ga":
-        from central.assignment.mtsp_ga import solve_ga
-
-        deadline = time.monotonic() + time_limit_s
-        routes = solve_ga(
-            routing,
-            objective,
-            np.random.default_rng(seed),
-            generations=10**9,
-            should_stop=lambda: time.monotonic() >= deadline,
-        )
-        chosen = "ga"
+        routes, chosen = _genetic(routing, objective, time_limit_s, seed), "ga"
     else:
-        mode = "routes" if method == "multi-auction" else method
-        ids = [str(i) for i in range(len(targets))]
-        allocation = allocate(
-            mode,
-            objective,
-            ids,
-            targets,
-            {u: list(start[u]) for u in range(len(units))},
-            _sub_matrix(between, targets),
-        )
-        routes = [[int(t) for t in allocation.plans.get(u, ())] for u in range(len(units))]
-        chosen = "multi-auction" if allocation.method == "routes" else allocation.method
+        routes, chosen, reasons = _allocated(routing, method, objective, seed, targets, ranges)
     solve_s = time.perf_counter() - solved
     lengths = route_lengths(routing, routes)
     served = {t for r in routes for t in r}
@@ -189,10 +184,67 @@ def solve(
         "longest": float(lengths.max(initial=0.0)),
         "unassigned": [t for t in range(len(targets)) if t not in served],
         "unreachable": [t for t in range(len(targets)) if not np.isfinite(start[:, t]).any()],
+        "unassigned_reasons": {t: reasons[t] for t in sorted(reasons, key=int)},
         "cost": cost(routing, routes, objective),
         "costs_s": solved - began,
         "solve_s": solve_s,
     }
+
+
+def _genetic(
+    routing: RoutingProblem, objective: Objective, time_limit_s: float, seed: int
+) -> list[list[int]]:
+    """The GA for time_limit_s of wall time (it ignores ranges)."""
+    from central.assignment.mtsp_ga import solve_ga
+
+    deadline = time.monotonic() + time_limit_s
+    return solve_ga(
+        routing,
+        objective,
+        np.random.default_rng(seed),
+        generations=10**9,
+        should_stop=lambda: time.monotonic() >= deadline,
+    )
+
+
+def _allocated(
+    routing: RoutingProblem,
+    method: Method,
+    objective: Objective,
+    seed: int,
+    targets: list[tuple[float, float]],
+    ranges: dict[int, float],
+) -> tuple[list[list[int]], str, dict[str, str]]:
+    """Central's allocator (as `central.allocate`): routes, the method it chose, and the
+    reasons of the targets it left."""
+    ids = [str(i) for i in range(len(targets))]
+    back = routing.return_costs
+    options = RouteOptions(
+        return_costs=None if back is None else dict(enumerate(back.tolist())),
+        max_route_m=ranges,
+        min_targets_per_unit=routing.min_targets_per_unit,
+        seed=seed,
+    )
+    index = {xy: i for i, xy in reversed(list(enumerate(targets)))}
+    allocation = allocate(
+        "routes" if method == "multi-auction" else method,
+        objective,
+        ids,
+        targets,
+        dict(enumerate(routing.start_costs.tolist())),
+        partial(among, routing.target_costs, index),
+        options,
+    )
+    routes = [[int(t) for t in allocation.plans.get(u, ())] for u in range(routing.units)]
+    chosen = "multi-auction" if allocation.method == "routes" else allocation.method
+    return routes, chosen, allocation.unassigned
+
+
+def among(between: np.ndarray, index: dict[tuple[float, float], int], points: Sequence) -> Any:
+    """The rows and columns of `between` for these target points (the allocator asks for the
+    targets it routes, a subset when some are out of range)."""
+    rows = [index[(float(x), float(y))] for x, y in points]
+    return between[np.ix_(rows, rows)]
 
 
 def main(argv: Sequence[str] | None = None) -> int:

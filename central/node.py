@@ -23,6 +23,7 @@ from central.allocate import allocate, euclidean_matrix
 from central.assignment.rendezvous import Candidate, plan_rendezvous
 from central.assignment.slots import choose_slots
 from central.config import CentralConfig
+from central.homing import Homing
 from central.registry import (
     BidRound,
     Point,
@@ -65,11 +66,13 @@ class CentralNode:
         targets: Sequence[TargetSpec] = (),
         priorities: Mapping[int, int] | None = None,
         between: Callable[[Sequence[Point]], np.ndarray] = euclidean_matrix,
+        ranges_m: Mapping[int, float] | None = None,
         slot_spacing_m: float = 0.0,
         is_free: Callable[[float, float], bool] | None = None,
         approach: Callable[[Point, Point], Point] | None = None,
     ) -> None:
         self.config = config
+        self.homing = Homing(config.return_to_base, dict(ranges_m or {}))
         self.keys = keys
         self.mode, self.objective = config.mode, config.objective
         self.target_specs = {t.id: t for t in targets}
@@ -125,6 +128,10 @@ class CentralNode:
             case VehicleState():
                 self.sim_ns = max(self.sim_ns, message.header.stamp_ns)
                 self._on_state(message)
+                self.homing.note_position(message.vehicle_id, (message.x_m, message.y_m))
+                if self.homing.reached_home(message.vehicle_id, message.visited_ids):
+                    landing = self._command_land(now_s, self.vehicles[message.vehicle_id])
+                    return landing + self.tick(now_s)
             case Bid():
                 current = self.round
                 if (
@@ -421,14 +428,20 @@ class CentralNode:
             ]
             for v, c in costs.items()
         }
+        options, between = self.homing.options(
+            sorted(lengths), [t.xy for t in targets], self.between
+        )
         allocation = allocate(
             "closest" if current.named else self.mode,
             self.objective,
             [t.target_id for t in targets],
             [t.xy for t in targets],
             lengths,
-            self.between,
+            between,
+            options,
         )
+        for target_id, why in allocation.unassigned.items():
+            _LOG.info("target %s left unassigned: %s", target_id, why)
         out: list[tuple[str, Any]] = []
         planned = {t for plan in allocation.plans.values() for t in plan}
         for target in targets:
@@ -514,11 +527,18 @@ class CentralNode:
         header = self.stamper.header(self.keys.command(record.vehicle_id), self.sim_ns)
         vehicle_id, command_id = record.vehicle_id, self._next_command
         self._next_command += 1
+        home = self.homing.home_stop(vehicle_id, command_id) if not arrive_at_ns else None
         if not plan:
             if not had_plan:
                 return []
-            record.command = Release(header=header, vehicle_id=vehicle_id, command_id=command_id)
-        elif len(plan) == 1:
+            record.command = (
+                Release(header=header, vehicle_id=vehicle_id, command_id=command_id)
+                if home is None  # else its targets went to others: it flies home
+                else FollowRoute(
+                    header=header, vehicle_id=vehicle_id, command_id=command_id, stops=(home,)
+                )
+            )
+        elif len(plan) == 1 and home is None:
             target = self.targets[plan[0]]
             x_m, y_m = target.slots_xy.get(vehicle_id, target.xy)
             record.command = GoTo(
@@ -534,7 +554,7 @@ class CentralNode:
             stops = tuple(
                 RouteStop(target_id=t, x_m=self.targets[t].x_m, y_m=self.targets[t].y_m)
                 for t in plan
-            )
+            ) + ((home,) if home is not None else ())
             record.command = FollowRoute(
                 header=header, vehicle_id=vehicle_id, command_id=command_id, stops=stops
             )

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import sys
 import threading
 import time
@@ -62,6 +63,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
         scenario.targets,
         {v.id: v.priority for v in scenario.vehicles},
         costs.between,
+        ranges_m={v.id: v.max_route_m for v in scenario.vehicles if math.isfinite(v.max_route_m)},
         slot_spacing_m=slot_spacing_m(scenario.vehicle.body_radius_m),
         is_free=costs.is_free,
         approach=costs.approach_point,
