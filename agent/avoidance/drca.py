@@ -32,10 +32,11 @@ Where we differ:
   sideways beats stopping), plus side_bias for a left offset (the right-hand rule), plus
   hysteresis for moving off the last offset; candidates in conflict cost more than any free
   one, and among them the later first contact is preferred.
-- A safety layer of ours above that: a candidate that would touch a neighbour (r_i + r_j, no
-  margin) within safety_horizon_s if that neighbour kept its velocity is used only when all
-  would, the latest touch first. It is what keeps discs apart in a crowd, where the shares
-  that each vehicle counts on from the others cannot all be given.
+- A safety layer of ours above that: a candidate that would come closer to a neighbour than
+  r_i + r_j + margin / 2 within safety_horizon_s if that neighbour kept its velocity is used
+  only when all would, the latest touch first, and among those already that close the one
+  that closes in the slowest. It is what keeps discs apart in a crowd, where the shares that
+  each vehicle counts on from the others cannot all be given.
 - The share of each vehicle is written as in reciprocal velocity obstacles (van den Berg et
   al. 2008): a candidate u of vehicle i is tested against j with i's apparent velocity
   v_i + (u - v_i) / alpha_ij, alpha_ij being i's share of the change: 1/2 for equal priority,
@@ -55,7 +56,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agent.avoidance.geometry import path_frame, time_to_contact
+from agent.avoidance.geometry import first_contact, path_frame
 from agent.avoidance.types import (
     AvoidanceParams,
     AvoidanceResult,
@@ -121,10 +122,10 @@ class Drca:
             return AvoidanceResult(carrot.copy(), preferred, (), False, self.stuck)
         to_carrot = carrot - position
         heading = _unit(to_carrot)
-        straight = (preferred * heading)[None, None, :]  # the preferred velocity as (1, 1, D)
-        preferred_contact = self._first_contact(own, position, straight, visible)[0, 0]
+        just_preferred = np.array([preferred]), heading[None, :]
+        preferred_contact = self._first_contact(own, position, *just_preferred, visible)[0][0, 0]
         conflicts = tuple(int(i) for i in visible.ids[preferred_contact <= p.horizon_s])
-        touch_s = self._first_contact(own, position, straight, visible, reciprocal=False)
+        touch_s, _ = self._first_contact(own, position, *just_preferred, visible, reciprocal=False)
         if not conflicts and touch_s.min() > p.safety_horizon_s:
             self._offset = np.zeros(0)
             return AvoidanceResult(carrot.copy(), preferred, conflicts, False, self.stuck)
@@ -133,11 +134,14 @@ class Drca:
             carrot + np.outer(offsets[:, 0], to_carrot) + offsets[:, 1:] @ path_frame(to_carrot)
         )
         speeds = preferred * np.linspace(1.0, 0.0, p.speed_steps + 1)  # (S,); 0 is preferred
-        velocities = speeds[:, None, None] * _unit(carrots - position)[None, :, :]  # (S, K, D)
-        contact_s = self._first_contact(own, position, velocities, visible).min(axis=2)
+        directions = _unit(carrots - position)  # (K, D)
+        velocities = speeds[:, None, None] * directions[None, :, :]  # (S, K, D)
+        contact_s = self._first_contact(own, position, speeds, directions, visible)[0].min(axis=2)
         cost = self._cost(velocities, heading, offsets[:, 1:], contact_s, preferred)
-        touch_s = self._first_contact(own, position, velocities, visible, reciprocal=False)
-        cost += self._safety_cost(touch_s.min(axis=2))
+        touch_s, closing = self._first_contact(
+            own, position, speeds, directions, visible, reciprocal=False
+        )
+        cost += self._safety_cost(touch_s.min(axis=2), closing)
         return self._choose(position, carrot, carrots, speeds, offsets, cost, conflicts, is_free)
 
     def _track_progress(
@@ -218,31 +222,45 @@ class Drca:
         self,
         own: OwnVehicle,
         position: np.ndarray,
-        velocities: np.ndarray,
+        speeds: np.ndarray,
+        directions: np.ndarray,
         visible: _Visible,
         reciprocal: bool = True,
-    ) -> np.ndarray:
-        """First contact time (s) of every candidate velocity with every neighbour (S, K, M).
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """First contact time (s) of every candidate velocity u = s e_k with every neighbour,
+        (S, K, M) for S speeds and K unit directions; and, per candidate (S, K), the fastest
+        closing-in speed (m/s) on a neighbour already within the separation.
 
         Reciprocal: i's apparent velocity is v_i + (u - v_i) / alpha_ij: it makes its share of
         the change and counts on j for the rest (reciprocal velocity obstacle with shares), at
-        the separation with margin. Not reciprocal: j keeps its velocity, bodies touching.
+        the separation with margin. Not reciprocal: j keeps its velocity, at r_i + r_j + half
+        the margin (the other half absorbs what a step of constant velocity hides).
+        The relative velocity is w = g_j - u / alpha_ij with g_j = v_j - v_i (1 - 1 / alpha_ij),
+        so the terms of the contact quadratic (geometry.first_contact) need only the (K, M)
+        products e_k.g_j and e_k.d_j:  w.w = g.g - 2 s (e.g) / alpha + s^2 |e|^2 / alpha^2,
+        d.w = d.g - s (e.d) / alpha.
         """
-        relative_position = visible.position_m - position
-        if not reciprocal:
-            relative_velocity = visible.velocity_mps[None, None] - velocities[:, :, None, :]
-            bodies = visible.separation_m - self.params.separation_margin_m
-            return time_to_contact(
-                np.broadcast_to(relative_position, relative_velocity.shape),
-                relative_velocity,
-                bodies,
-            )
+        d = visible.position_m - position  # (M, D)
+        if reciprocal:
+            inverse = 1.0 / visible.share
+            separation = visible.separation_m
+        else:
+            inverse = np.ones(len(visible.share))
+            separation = visible.separation_m - self.params.separation_margin_m / 2
         own_velocity = np.asarray(own.velocity_mps, float)
-        share = visible.share[None, None, :, None]
-        apparent = own_velocity + (velocities[:, :, None, :] - own_velocity) / share
-        relative_velocity = visible.velocity_mps[None, None] - apparent
-        relative_position = np.broadcast_to(relative_position, relative_velocity.shape)
-        return time_to_contact(relative_position, relative_velocity, visible.separation_m)
+        g = visible.velocity_mps - np.outer(1.0 - inverse, own_velocity)  # (M, D)
+        s = speeds[:, None, None]
+        e_g, e_d = directions @ g.T, directions @ d.T  # (K, M)
+        e_e = np.einsum("kd,kd->k", directions, directions)[:, None]  # (K, 1)
+        ww = np.einsum("md,md->m", g, g) - 2 * s * e_g * inverse + s * s * e_e * inverse**2
+        dw = np.einsum("md,md->m", d, g) - s * e_d * inverse
+        dd = np.einsum("md,md->m", d, d) - separation**2
+        contact = first_contact(ww, dw, np.broadcast_to(dd, ww.shape))
+        # Already within the separation: how fast it closes in, m/s (0 when opening).
+        closing = np.where(
+            dd <= 0, np.maximum(-dw, 0.0) / np.sqrt(np.maximum(dd + separation**2, 1e-12)), 0.0
+        )
+        return contact, closing.max(axis=2)
 
     def _cost(
         self,
@@ -278,12 +296,15 @@ class Drca:
         late = np.clip(contact_s / p.horizon_s, 0.0, 1.0)
         return cost + np.where(contact_s <= p.horizon_s, _CONFLICT_COST * (2.0 - late), 0.0)
 
-    def _safety_cost(self, touch_s: np.ndarray) -> np.ndarray:
-        """Above every other cost: touching within safety_horizon_s if the neighbours kept
-        their velocities; the later the touch, the less."""
-        horizon = self.params.safety_horizon_s
-        late = np.clip(touch_s / horizon, 0.0, 1.0)
-        return np.where(touch_s <= horizon, 3 * _CONFLICT_COST * (2.0 - late), 0.0)
+    def _safety_cost(self, touch_s: np.ndarray, closing_mps: np.ndarray) -> np.ndarray:
+        """Above every other cost: coming too close within safety_horizon_s if the neighbours
+        kept their velocities; the later, the less; already too close, the faster it closes
+        in (relative to twice the max speed), the more."""
+        p = self.params
+        late = np.clip(touch_s / p.safety_horizon_s, 0.0, 1.0)
+        closing = np.clip(closing_mps / (2 * p.max_speed_mps), 0.0, 1.0)
+        too_close = touch_s <= p.safety_horizon_s
+        return np.where(too_close, 3 * _CONFLICT_COST * (2.0 - late + closing), 0.0)
 
     def _choose(
         self,

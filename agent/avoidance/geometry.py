@@ -16,17 +16,21 @@ def time_to_contact(d: np.ndarray, w: np.ndarray, separation_m: np.ndarray) -> n
     """First time (s, >= 0) at which |d + w t| <= separation_m, np.inf if never.
 
     d, w: (..., D) relative position and velocity; separation_m broadcast to d's shape[:-1].
-    Already closer than the separation: 0 when approaching (b < 0), else inf (moving apart is
-    allowed, so that two vehicles that came too close can separate).
     """
     a = np.einsum("...i,...i->...", w, w)
     b = np.einsum("...i,...i->...", d, w)
     c = np.einsum("...i,...i->...", d, d) - np.asarray(separation_m) ** 2
+    return first_contact(a, b, c)
+
+
+def first_contact(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Smallest t >= 0 with a t^2 + 2 b t + c <= 0 (a = w.w, b = d.w, c = d.d - R^2), inf if
+    none. Already closer than R (c <= 0): 0 when approaching (b < 0), else inf, so that two
+    vehicles that came too close may separate."""
     disc = b * b - a * c
     hits = (b < 0) & (disc > 0) & (a > _TINY)
     root = np.where(hits, (-b - np.sqrt(np.maximum(disc, 0.0))) / np.maximum(a, _TINY), np.inf)
-    inside = c <= 0
-    return np.where(inside, np.where(b < 0, 0.0, np.inf), np.maximum(root, 0.0))
+    return np.where(c <= 0, np.where(b < 0, 0.0, np.inf), np.maximum(root, 0.0))
 
 
 def closest_approach(d: np.ndarray, w: np.ndarray, horizon_s: float) -> tuple[float, float]:

@@ -68,7 +68,8 @@ class AvoidanceParams:
     allow_vertical: in 3D, also try vertical offsets (ignored in 2D).
     free_samples: points sampled on the segment vehicle -> candidate carrot and given to
         is_free, the candidate itself included (>= 1).
-    safety_horizon_s: a candidate that would touch a neighbour within this time if that
+    safety_horizon_s: a candidate that would come within r_i + r_j + separation_margin_m / 2
+        of a neighbour within this time if that
         neighbour kept its velocity (no share counted on it) is used only when every
         candidate would, s (in (0, horizon_s]).
     stuck_after_s: a vehicle that advances less than stuck_progress_m toward its carrot over
@@ -86,14 +87,14 @@ class AvoidanceParams:
     drop_after_s: float = 1.5
     max_speed_mps: float = 0.35
     max_lateral_offset_m: float = 0.3
-    lateral_steps: int = 6
-    speed_steps: int = 5
+    lateral_steps: int = 4
+    speed_steps: int = 4
     allow_vertical: bool = True
     free_samples: int = 4
     safety_horizon_s: float = 0.5
     stuck_after_s: float = 4.0
     stuck_progress_m: float = 0.05
-    side_bias: float = 0.3
+    side_bias: float = 1.0
     hysteresis: float = 0.2
 
     def __post_init__(self) -> None:

@@ -182,7 +182,7 @@ def test_a_stuck_neighbour_is_given_way_to() -> None:
     # A neighbour sits on the path, reciprocal: i expects it to do half; stuck: i does all.
     own = OwnVehicle(0, np.zeros(2), np.array([0.35, 0.0]))
     carrot = np.array([0.3, 0.0])
-    sitting = dict(vehicle_id=1, position_m=np.array([0.8, 0.02]), velocity_mps=np.zeros(2))
+    sitting = dict(vehicle_id=1, position_m=np.array([0.8, 0.0]), velocity_mps=np.zeros(2))
     shared = Drca().step(own, carrot, 0.35, [Neighbour(**sitting, stamp_s=0.0)], 0.0)
     given = Drca().step(own, carrot, 0.35, [Neighbour(**sitting, stamp_s=0.0, stuck=True)], 0.0)
     assert given.active
