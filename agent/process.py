@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import queue
 import sys
 import time
@@ -11,14 +12,23 @@ from collections.abc import Sequence
 
 import zenoh
 
-from agent.config import agent_config
+from agent.check import CheckSettings, report, run_checks
+from agent.deploy_config import (
+    SIM_URL,
+    DeployConfig,
+    DeployConfigError,
+    link_kind,
+    load_deploy_config,
+)
+from agent.lazy_imports import defer_filterpy_stats
 from agent.links.sim_link import SimLink
-from agent.node import AgentNode
 from messages.central import BidRequest
 from messages.command import Command
 from messages.keys import Keys
 from messages.sim import Actuation, CameraFrame, Sensors
 from messages.transport import (
+    DEFAULT_ENDPOINT,
+    DEFAULT_FLEET,
     Shell,
     add_connection_args,
     install_stop_signals,
@@ -36,22 +46,105 @@ def build_parser() -> argparse.ArgumentParser:
         prog="swarm agent",
         description="Run the onboard agent of one vehicle: estimation, planning, guidance, "
         "control, bidding.",
+        conflict_handler="resolve",  # --config below takes the agent's TOML too
     )
-    parser.add_argument("--id", type=int, required=True, dest="vehicle_id", help="vehicle id")
+    parser.add_argument(
+        "--id", type=int, dest="vehicle_id", help="vehicle id (required unless --config gives it)"
+    )
     parser.add_argument(
         "--scenario",
         help="scenario TOML file (default: ask the simulator for it over Zenoh)",
     )
     add_connection_args(parser)
+    parser.add_argument(
+        "--config",
+        metavar="FILE",
+        help="FILE.toml: the agent's site configuration (id, fleet, vehicle link, router "
+        "endpoints, keys: deploy/README.md), flags override it; FILE.json5: a Zenoh "
+        "configuration (TLS, access control...)",
+    )
+    parser.add_argument(
+        "--check",
+        action="store_true",
+        help="check the config, numba cache, vehicle link, its heartbeat and the router, one "
+        "line each, then exit (0 only if all pass)",
+    )
+    parser.set_defaults(fleet=None, connect_timeout_s=None)  # None: from the file, else default
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    site: DeployConfig | None = None
+    site_path = args.config if args.config and args.config.endswith(".toml") else None
+    if site_path:
+        args.config = None
+        try:
+            site = load_deploy_config(site_path)
+        except DeployConfigError as err:
+            if not args.check:
+                print(f"swarm agent: {err}", file=sys.stderr)
+                return 2
+    _merge(args, site)
+    if args.check:
+        return report(run_checks(_check_settings(args, site_path, site)))
+    if args.vehicle_id is None:
+        parser.error("--id is required (or --config FILE.toml with [agent] id)")
+    if not args.link_url:
+        print(f"swarm agent: {site_path}: link.url: not configured", file=sys.stderr)
+        return 2
+    if link_kind(args.link_url) != "sim":
+        print(
+            f"swarm agent: link {args.link_url}: the MAVLink link is checked by --check but "
+            "not yet driven by the agent's pipeline (only sim:// runs)",
+            file=sys.stderr,
+        )
+        return 2
     return run_client("agent", args, lambda session, keys: _serve(session, keys, args))
 
 
+def _merge(args: argparse.Namespace, site: DeployConfig | None) -> None:
+    """Fill what the flags left unset from the site configuration, else the defaults."""
+    if site is not None:
+        if args.vehicle_id is None:
+            args.vehicle_id = site.agent.id
+        args.scenario = args.scenario or site.agent.scenario or None
+        args.connect = args.connect or site.zenoh.connect
+        args.config = args.config or site.zenoh.config or None
+        if site.agent.numba_cache_dir:
+            # numba reads it at import: the node (and numba) are imported after this
+            os.environ.setdefault("NUMBA_CACHE_DIR", site.agent.numba_cache_dir)
+    args.fleet = (
+        args.fleet
+        or (site.agent.fleet if site else None)
+        or os.environ.get("ZENSWARM_FLEET", DEFAULT_FLEET)
+    )
+    timeout_s = site.zenoh.connect_timeout_s if site else 10.0
+    args.connect_timeout_s = args.connect_timeout_s or timeout_s
+    args.link_url = site.link.url if site else SIM_URL
+
+
+def _check_settings(
+    args: argparse.Namespace, site_path: str | None, site: DeployConfig | None
+) -> CheckSettings:
+    return CheckSettings(
+        config_path=site_path,
+        link_url=args.link_url,
+        endpoints=args.connect or [DEFAULT_ENDPOINT],
+        zenoh_config=args.config,
+        fleet=args.fleet,
+        cache_dir=os.environ.get("NUMBA_CACHE_DIR"),
+        heartbeat_timeout_s=site.link.heartbeat_timeout_s if site else 3.0,
+        scenario=args.scenario,
+    )
+
+
 def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
+    defer_filterpy_stats()  # scipy.stats only if a filter's likelihood is ever read
+    from agent.config import agent_config  # after NUMBA_CACHE_DIR is set (_merge)
+    from agent.node import AgentNode
+
     scenario, text, source = obtain_scenario(session, keys, args.scenario, args.connect_timeout_s)
     config = agent_config(scenario, text, source)
     check_scenario(scenario, text, source, config.inflation_margin_m)  # impossible: exit 2
