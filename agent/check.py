@@ -146,7 +146,7 @@ def check_mavlink(url: str, timeout_s: float) -> tuple[CheckResult, CheckResult]
             return opened, CheckResult(
                 "heartbeat", True, f"{status.kind.name} autopilot, system {link.target_system}"
             )
-    except (OSError, ValueError) as err:  # pymavlink's socket or serial port, a bad URL
+    except (OSError, ValueError, ImportError) as err:  # socket, serial port (pyserial), URL
         failed = CheckResult("link", False, f"{url}: cannot open: {err}")
         return failed, CheckResult("heartbeat", False, "not checked: the link did not open")
 
