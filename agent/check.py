@@ -156,6 +156,11 @@ def check_router_and_sim(settings: CheckSettings, want_sim: bool) -> tuple[Check
     link, the simulator's liveliness token on the fleet."""
     from messages.transport import open_session  # zenoh, only when a router is to be asked
 
+    if settings.zenoh_config and not Path(settings.zenoh_config).is_file():
+        failed = CheckResult("router", False, f"no Zenoh configuration {settings.zenoh_config}")
+        if want_sim:
+            return failed, CheckResult("heartbeat", False, "not checked: no router to ask")
+        return (failed,)
     try:
         session = open_session(
             settings.endpoints, settings.zenoh_config, settings.connect_timeout_s

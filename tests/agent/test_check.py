@@ -208,3 +208,22 @@ def test_all_ok_against_a_router_and_the_px4_emulator(tmp_path, router, autopilo
     assert result.returncode == 0, result.stdout + result.stderr
     assert [line.split()[0] for line in lines] == ["ok"] * 5
     assert str(cache) in lines[1] and "PX4" in lines[3]
+
+
+def test_the_agent_refuses_to_start_on_a_bad_config_or_a_mavlink_link(tmp_path, cache, capsys):
+    """Without --check: a bad config exits 2 naming the field; a MAVLink URL is selected but
+    exits 2 before connecting (the autopilot-level pipeline is not wired yet)."""
+    config = write_config(tmp_path, link="udpin://127.0.0.1:1", port=1, cache=cache)
+    assert main(["--config", str(config)]) == 2
+    assert "MAVLink link is checked by --check but not yet driven" in capsys.readouterr().err
+    config.write_text(config.read_text().replace('fleet = "checktest"', 'fleet = "a/b"'))
+    assert main(["--config", str(config)]) == 2
+    assert "agent.fleet" in capsys.readouterr().err
+
+
+def test_a_json5_config_is_still_the_zenoh_configuration(tmp_path, cache, capsys) -> None:
+    missing = tmp_path / "zenoh.json5"
+    code = main(["--check", "--config", str(missing), "--connect", "tcp/127.0.0.1:1"])
+    lines = capsys.readouterr().out.splitlines()
+    assert code == 1 and lines[0].startswith("ok   config: no --config file")
+    assert lines[-1].startswith("FAIL router") and str(missing) in lines[-1]
