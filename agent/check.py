@@ -156,20 +156,19 @@ def check_router_and_sim(settings: CheckSettings, want_sim: bool) -> tuple[Check
     link, the simulator's liveliness token on the fleet."""
     from messages.transport import open_session  # zenoh, only when a router is to be asked
 
+    def no_router(reason: str) -> tuple[CheckResult, ...]:
+        failed = CheckResult("router", False, reason)
+        unasked = CheckResult("heartbeat", False, "not checked: no router to ask")
+        return (failed, unasked) if want_sim else (failed,)
+
     if settings.zenoh_config and not Path(settings.zenoh_config).is_file():
-        failed = CheckResult("router", False, f"no Zenoh configuration {settings.zenoh_config}")
-        if want_sim:
-            return failed, CheckResult("heartbeat", False, "not checked: no router to ask")
-        return (failed,)
+        return no_router(f"no Zenoh configuration {settings.zenoh_config}")
     try:
         session = open_session(
             settings.endpoints, settings.zenoh_config, settings.connect_timeout_s
         )
     except ConnectionError as err:
-        failed = CheckResult("router", False, str(err))
-        if want_sim:
-            return failed, CheckResult("heartbeat", False, "not checked: no router to ask")
-        return (failed,)
+        return no_router(str(err))
     with session:
         router = CheckResult("router", True, f"{', '.join(settings.endpoints)} answered")
         if not want_sim:
