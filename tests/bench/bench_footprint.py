@@ -6,9 +6,11 @@ What is measured: in a fresh subprocess per run, the agent's start-up without Ze
 without a simulator -- import of agent.node (everything the agent's loop imports), the
 scenario load, AgentNode construction and AgentNode.warm_up() (which compiles or loads the
 numba planners) -- the time of each phase (time.perf_counter in the child) and, after
-warm-up, the process's VmRSS and VmHWM from /proc/self/status. The Zenoh session and the
-process shell are left out on purpose: they are a few MB and a few ms (zenoh's import is
-~6 ms), and a router would add its own noise on a shared machine.
+warm-up, the process's VmRSS and VmHWM from /proc/self/status, and VmRSS split into private
+(RssAnon) and file-backed (RssFile: clean pages of shared libraries, shared between processes
+and given back under memory pressure; most of it is numba's libllvmlite.so). The Zenoh
+session and the process shell are left out on purpose: they are a few MB and a few ms
+(zenoh's import is ~6 ms), and a router would add its own noise on a shared machine.
 
 Cold: NUMBA_CACHE_DIR is a new empty directory (every kernel compiled). Warm: the same
 directory again (kernels loaded from the cache). Goal (issue 10 item 7): RSS < 150 MB and
@@ -56,6 +58,7 @@ status = dict(line.split(":", 1) for line in open("/proc/self/status") if ":" in
 kb = lambda name: float(status[name].split()[0])
 print(json.dumps({"import_s": t1 - t0, "construct_s": t2 - t1, "warm_up_s": t3 - t2,
     "ready_s": t3 - t0, "rss_mb": kb("VmRSS") / 1024, "hwm_mb": kb("VmHWM") / 1024,
+    "anon_mb": kb("RssAnon") / 1024, "file_mb": kb("RssFile") / 1024,
     "scipy_stats": "scipy.stats" in sys.modules}))
 """
 
@@ -86,8 +89,18 @@ for stat in snapshot.statistics("filename"):
         part = "zenswarm" if "/agent/" in name or "/messages/" in name else "python stdlib"
     by_package[part] = by_package.get(part, 0) + stat.size
 print(f"tracemalloc: {total / 2**20:.1f} MB on the Python heap after warm-up")
+rss_by_mapping, name = {}, "?"
+for line in open("/proc/self/smaps"):
+    fields = line.split()
+    if not fields[0].endswith(":"):
+        name = fields[5].rsplit("/", 1)[-1] if len(fields) > 5 else "[anonymous]"
+    elif fields[0] == "Rss:":
+        rss_by_mapping[name] = rss_by_mapping.get(name, 0) + int(fields[1])
 for part, size in sorted(by_package.items(), key=lambda kv: -kv[1])[:8]:
-    print(f"  {part:<20} {size / 2**20:6.1f} MB")
+    print(f"  {part:<26} {size / 2**20:6.1f} MB")
+print("RSS by mapping after warm-up (/proc/self/smaps):")
+for name, kb in sorted(rss_by_mapping.items(), key=lambda kv: -kv[1])[:6]:
+    print(f"  {name:<26} {kb / 1024:6.1f} MB")
 """
 
 
@@ -141,7 +154,8 @@ def print_variant(name: str, cold: dict, warm: dict, warm_runs: list[dict]) -> N
         print(
             f"  {label}: import {r['import_s']:.2f}  construct {r['construct_s']:.2f}  "
             f"warm_up {r['warm_up_s']:.2f}  ready {r['ready_s']:.2f} s   "
-            f"RSS {r['rss_mb']:.0f} MB  peak {r['hwm_mb']:.0f} MB"
+            f"RSS {r['rss_mb']:.0f} MB (private {r['anon_mb']:.0f}, file-backed "
+            f"{r['file_mb']:.0f})  peak {r['hwm_mb']:.0f} MB"
         )
     print("  warm ready, every run: " + " ".join(f"{r['ready_s']:.2f}" for r in warm_runs))
     ok_rss, ok_ready = warm["rss_mb"] < GOAL_RSS_MB, warm["ready_s"] < GOAL_READY_S
