@@ -58,6 +58,9 @@ while [ $# -gt 0 ]; do
 done
 case $ROLE in vehicle|ground) ;; *) echo "install.sh: --role vehicle or ground" >&2; exit 2 ;; esac
 
+if [ "$PREFIX" != / ]; then  # absolute: the paths are written into units and configs
+    mkdir -p "$PREFIX" && PREFIX=$(cd "$PREFIX" && pwd)
+fi
 PREFIX=${PREFIX%/}
 OPT=$PREFIX/opt/zenswarm VENV=$PREFIX/opt/zenswarm/venv ETC=$PREFIX/etc/zenswarm
 CACHE=$PREFIX/var/cache/zenswarm STATE=$PREFIX/var/lib/zenswarm UNITS=$PREFIX/etc/systemd/system
