@@ -227,3 +227,13 @@ def test_a_json5_config_is_still_the_zenoh_configuration(tmp_path, cache, capsys
     lines = capsys.readouterr().out.splitlines()
     assert code == 1 and lines[0].startswith("ok   config: no --config file")
     assert lines[-1].startswith("FAIL router") and str(missing) in lines[-1]
+
+
+def test_without_numba_cache_dir_the_sources_pycache_is_checked(monkeypatch, capsys) -> None:
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    assert main(["--check", "--connect", "tcp/127.0.0.1:1"]) == 1  # no router on port 1
+    cache_line = capsys.readouterr().out.splitlines()[1]
+    # numba's in-tree locator: __pycache__ next to the kernels' sources (writable here)
+    assert cache_line == (
+        f"ok   cache: NUMBA_CACHE_DIR not set: numba writes in {ROOT}/agent/planning/__pycache__"
+    )

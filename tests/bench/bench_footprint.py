@@ -56,10 +56,18 @@ node.warm_up()
 t3 = time.perf_counter()
 status = dict(line.split(":", 1) for line in open("/proc/self/status") if ":" in line)
 kb = lambda name: float(status[name].split()[0])
+by_mapping, name = {}, "?"
+for line in open("/proc/self/smaps"):
+    fields = line.split()
+    if not fields[0].endswith(":"):
+        name = fields[5].rsplit("/", 1)[-1] if len(fields) > 5 else "[anonymous]"
+    elif fields[0] == "Rss:":
+        by_mapping[name] = by_mapping.get(name, 0) + int(fields[1]) / 1024
 print(json.dumps({"import_s": t1 - t0, "construct_s": t2 - t1, "warm_up_s": t3 - t2,
     "ready_s": t3 - t0, "rss_mb": kb("VmRSS") / 1024, "hwm_mb": kb("VmHWM") / 1024,
     "anon_mb": kb("RssAnon") / 1024, "file_mb": kb("RssFile") / 1024,
-    "scipy_stats": "scipy.stats" in sys.modules}))
+    "scipy_stats": "scipy.stats" in sys.modules,
+    "mappings_mb": sorted(by_mapping.items(), key=lambda kv: -kv[1])[:5]}))
 """
 
 TRACE = r"""
@@ -89,18 +97,8 @@ for stat in snapshot.statistics("filename"):
         part = "zenswarm" if "/agent/" in name or "/messages/" in name else "python stdlib"
     by_package[part] = by_package.get(part, 0) + stat.size
 print(f"tracemalloc: {total / 2**20:.1f} MB on the Python heap after warm-up")
-rss_by_mapping, name = {}, "?"
-for line in open("/proc/self/smaps"):
-    fields = line.split()
-    if not fields[0].endswith(":"):
-        name = fields[5].rsplit("/", 1)[-1] if len(fields) > 5 else "[anonymous]"
-    elif fields[0] == "Rss:":
-        rss_by_mapping[name] = rss_by_mapping.get(name, 0) + int(fields[1])
 for part, size in sorted(by_package.items(), key=lambda kv: -kv[1])[:8]:
     print(f"  {part:<26} {size / 2**20:6.1f} MB")
-print("RSS by mapping after warm-up (/proc/self/smaps):")
-for name, kb in sorted(rss_by_mapping.items(), key=lambda kv: -kv[1])[:6]:
-    print(f"  {name:<26} {kb / 1024:6.1f} MB")
 """
 
 
@@ -157,6 +155,8 @@ def print_variant(name: str, cold: dict, warm: dict, warm_runs: list[dict]) -> N
             f"RSS {r['rss_mb']:.0f} MB (private {r['anon_mb']:.0f}, file-backed "
             f"{r['file_mb']:.0f})  peak {r['hwm_mb']:.0f} MB"
         )
+    top = ", ".join(f"{name} {mb:.0f}" for name, mb in warm["mappings_mb"])
+    print(f"  warm cache, RSS by mapping (MB): {top}")
     print("  warm ready, every run: " + " ".join(f"{r['ready_s']:.2f}" for r in warm_runs))
     ok_rss, ok_ready = warm["rss_mb"] < GOAL_RSS_MB, warm["ready_s"] < GOAL_READY_S
     print(
