@@ -183,7 +183,8 @@ for name in $UNIT_NAMES; do unit "$name"; done
 
 # -- numba cache -------------------------------------------------------------------------------
 if [ "$WARM" = 1 ] && [ "$ROLE" = vehicle ]; then
-    NUMBA_CACHE_DIR=$CACHE/numba "$VENV/bin/python" -c '
+    # from /, without PYTHONPATH: the installed package's kernels, not a checkout's
+    (cd / && env -u PYTHONPATH NUMBA_CACHE_DIR="$CACHE/numba" "$VENV/bin/python" -c '
 from importlib.resources import files
 from agent.config import agent_config
 from agent.node import AgentNode
@@ -193,7 +194,7 @@ text = files("sim").joinpath("scenarios/city_blocks.toml").read_text()
 scenario = load_scenario_text(text, "city_blocks.toml")
 config = agent_config(scenario, text)
 AgentNode(scenario.vehicles[0].id, scenario, config, Keys("warm")).warm_up()
-'
+')
     owner zenswarm:zenswarm "$CACHE"
     say "cache: planners compiled into $CACHE/numba"
 fi

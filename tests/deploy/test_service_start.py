@@ -4,8 +4,9 @@ reaches a real router on 127.0.0.1 and announces itself; SIGTERM takes it (and i
 liveliness token) down cleanly. systemd itself cannot run in this container, so the service
 manager's part (user, sandbox) is what `systemd-analyze verify` covers in test_install.py.
 
-Slow: the installed package is new to numba, so the agent's warm-up compiles every planner
-into the fresh cache (several seconds on a loaded machine).
+With --warm-cache the install compiles the planners into the prefix's numba cache, so the
+service starts warm: the cache's files are the same (names, sizes, mtimes) after the agent has
+run. Slow: that install compiles every planner (several seconds on a loaded machine).
 """
 
 from __future__ import annotations
@@ -43,6 +44,10 @@ def unit_command(unit: Path) -> tuple[list[str], dict[str, str]]:
     return argv, env
 
 
+def cache_files(cache: Path) -> dict[str, tuple[int, int]]:
+    return {str(p): (p.stat().st_size, p.stat().st_mtime_ns) for p in cache.rglob("*.nb*")}
+
+
 def token_up(session: zenoh.Session, key: str) -> bool:
     return any(r.ok is not None for r in session.liveliness().get(key, timeout=1.0))
 
@@ -52,7 +57,8 @@ def test_installed_agent_starts_from_its_unit(tmp_path: Path, router: int) -> No
     subprocess.run(
         ["sh", str(ROOT / "deploy/install.sh"), "--prefix", str(prefix), "--no-user"]
         + ["--python", sys.executable, "--reuse-site-packages", "--id", "2", "--fleet", FLEET]
-        + ["--link", "sim://", "--scenario", str(ROOT / "sim/scenarios/city_blocks.toml")],
+        + ["--link", "sim://", "--scenario", str(ROOT / "sim/scenarios/city_blocks.toml")]
+        + ["--warm-cache"],
         check=True,
         capture_output=True,
         timeout=120,
@@ -62,6 +68,10 @@ def test_installed_agent_starts_from_its_unit(tmp_path: Path, router: int) -> No
     argv, unit_env = unit_command(prefix / "etc/systemd/system/zenswarm-agent.service")
     assert argv[0] == str(prefix / "opt/zenswarm/venv/bin/swarm")
     env = {"PATH": os.environ["PATH"], **unit_env}
+    cache = Path(unit_env["NUMBA_CACHE_DIR"])
+    assert cache.is_relative_to(prefix)
+    warmed = cache_files(cache)
+    assert any(name.endswith(".nbi") for name in warmed)  # install.sh --warm-cache filled it
     log = (tmp_path / "agent.log").open("wb")
     agent = subprocess.Popen(
         argv, cwd="/", env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True
@@ -82,5 +92,4 @@ def test_installed_agent_starts_from_its_unit(tmp_path: Path, router: int) -> No
             os.killpg(agent.pid, signal.SIGKILL)
             agent.wait()
         log.close()
-    cache = Path(unit_env["NUMBA_CACHE_DIR"])
-    assert cache.is_relative_to(prefix) and list(cache.rglob("*.nbi"))  # compiled there
+    assert cache_files(cache) == warmed  # loaded from the cache, nothing compiled again
