@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from agent.deploy_config import DeployConfigError, link_kind, load_deploy_config
+from agent.links.mavlink_setup import SigningConfig
 from messages.keys import Keys
 from messages.scenario import ScenarioError, load_scenario
 
@@ -61,6 +62,7 @@ class CheckSettings:
     connect_timeout_s: float = 2.0
     heartbeat_timeout_s: float = 3.0
     scenario: str | None = None
+    signing: SigningConfig | None = None
 
 
 def check_config(path: str | None, scenario: str | None) -> CheckResult:
@@ -110,11 +112,11 @@ def _writable(directory: Path) -> bool:
 
 
 @contextmanager
-def open_mavlink(url: str) -> Iterator[Any]:
+def open_mavlink(url: str, signing: SigningConfig | None = None) -> Iterator[Any]:
     """A MavlinkLink on `url`, closed at the end (pymavlink imported only here)."""
     from agent.links.mavlink import MavlinkLink
 
-    link = MavlinkLink(url)
+    link = MavlinkLink(url, signing=signing)
     try:
         yield link
     finally:
@@ -133,15 +135,19 @@ def wait_heartbeat(
     return link.poll().status is not None
 
 
-def check_mavlink(url: str, timeout_s: float) -> tuple[CheckResult, CheckResult]:
-    """(link, heartbeat) for a MAVLink URL."""
+def check_mavlink(
+    url: str, timeout_s: float, signing: SigningConfig | None = None
+) -> tuple[CheckResult, CheckResult]:
+    """(link, heartbeat) for a MAVLink URL. With signing, frames not signed with the key are
+    dropped, so a key mismatch shows as no heartbeat (and the reason says so)."""
     try:
-        with open_mavlink(url) as link:
-            opened = CheckResult("link", True, f"{url} open")
+        with open_mavlink(url, signing) as link:
+            opened = CheckResult("link", True, f"{url} open" + (", signed" if signing else ""))
             if not wait_heartbeat(link, timeout_s):
-                return opened, CheckResult(
-                    "heartbeat", False, f"no autopilot heartbeat on {url} within {timeout_s:g} s"
-                )
+                reason = f"no autopilot heartbeat on {url} within {timeout_s:g} s"
+                if signing:
+                    reason += f" (or none signed with {signing.key_path})"
+                return opened, CheckResult("heartbeat", False, reason)
             status = link.telemetry.status
             return opened, CheckResult(
                 "heartbeat", True, f"{status.kind.name} autopilot, system {link.target_system}"
@@ -195,7 +201,9 @@ def run_checks(settings: CheckSettings) -> list[CheckResult]:
         results["link"] = CheckResult("link", False, "not configured (set [link] url)")
         results["heartbeat"] = CheckResult("heartbeat", False, "not checked: no link")
     elif link_kind(url) == "mavlink":
-        results["link"], results["heartbeat"] = check_mavlink(url, settings.heartbeat_timeout_s)
+        results["link"], results["heartbeat"] = check_mavlink(
+            url, settings.heartbeat_timeout_s, settings.signing
+        )
     else:
         results["link"] = CheckResult("link", True, "sim:// (the simulator, through the router)")
     for result in check_router_and_sim(settings, "heartbeat" not in results):

@@ -18,7 +18,7 @@ from typing import Annotated, Literal
 
 import msgspec
 
-from agent.links.mavlink_setup import connection_args
+from agent.links.mavlink_setup import SigningConfig, connection_args
 from messages.argtypes import endpoint, fleet
 
 LinkKind = Literal["sim", "mavlink"]
@@ -100,9 +100,22 @@ def load_deploy_config(path: str | Path) -> DeployConfig:
             rule(value)
         except argparse.ArgumentTypeError as err:
             raise DeployConfigError(f"{path}: {field}: {err}") from None
+    key = config.link.signing_key
+    if key and (not Path(key).is_file() or Path(key).stat().st_size != 32):
+        raise DeployConfigError(
+            f"{path}: link.signing_key: {key} is not a 32-byte MAVLink 2 signing key file"
+        )
     if kind == "mavlink" and not config.agent.scenario:
         raise DeployConfigError(
             f"{path}: agent.scenario: a MAVLink vehicle needs a scenario file "
             "(there is no simulator to ask for it)"
         )
     return config
+
+
+def signing_config(link: LinkSection) -> SigningConfig | None:
+    """The MavlinkLink signing settings of a [link] section (None: unsigned)."""
+    if not link.signing_key:
+        return None
+    stamp = Path(link.signing_timestamp) if link.signing_timestamp else None
+    return SigningConfig(Path(link.signing_key), stamp)

@@ -19,6 +19,7 @@ from agent.deploy_config import (
     DeployConfigError,
     link_kind,
     load_deploy_config,
+    signing_config,
 )
 from agent.lazy_imports import defer_filterpy_stats
 from agent.links.sim_link import SimLink
@@ -137,6 +138,7 @@ def _check_settings(
         cache_dir=os.environ.get("NUMBA_CACHE_DIR"),
         heartbeat_timeout_s=site.link.heartbeat_timeout_s if site else 3.0,
         scenario=args.scenario,
+        signing=signing_config(site.link) if site else None,
     )
 
 

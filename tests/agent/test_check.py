@@ -43,12 +43,15 @@ def write_config(
     scenario: Path | None = SCENARIO,
     extra: str = "",
     heartbeat_timeout_s: float = 0.5,
+    signing_key: Path | None = None,
 ) -> Path:
     path = tmp_path / "agent.toml"
     path.write_text(
         f'[agent]\nid = 1\nfleet = "{FLEET}"\nscenario = "{scenario or ""}"\n'
         f'numba_cache_dir = "{cache}"\n{extra}'
         f'[link]\nurl = "{link}"\nheartbeat_timeout_s = {heartbeat_timeout_s}\n'
+        f'signing_key = "{signing_key or ""}"\n'
+        f'signing_timestamp = "{tmp_path / "signing.timestamp"}"\n'
         f'[zenoh]\nconnect = ["tcp/127.0.0.1:{port}"]\n'
     )
     return path
@@ -98,8 +101,9 @@ def router() -> Iterator[int]:
 
 
 @pytest.fixture
-def autopilot() -> Iterator[int]:
-    """The PX4 emulator heartbeating to a UDP port the agent's link listens on (udpin)."""
+def autopilot(request: pytest.FixtureRequest) -> Iterator[int]:
+    """The PX4 emulator heartbeating to a UDP port the agent's link listens on (udpin); it
+    signs with the key given by indirect parametrization, if any."""
     from agent.links.frames import GeodeticOrigin
     from sim.autopilot.core import Px4Autopilot
     from sim.autopilot.runner import AutopilotRunner
@@ -108,7 +112,9 @@ def autopilot() -> Iterator[int]:
 
     port = free_port(socket.SOCK_DGRAM)
     ap = Px4Autopilot(GeodeticOrigin(47.397742, 8.545594, 488.0))
-    endpoint = Px4UdpEndpoint(ap, SitlPorts(0, port, 0, free_port(socket.SOCK_DGRAM)))
+    key = getattr(request, "param", None)
+    ports = SitlPorts(0, port, 0, free_port(socket.SOCK_DGRAM))
+    endpoint = Px4UdpEndpoint(ap, ports, signing_key=key)
     with AutopilotRunner(endpoint, KinematicVehicle(), speedup=4.0):
         yield port
 
@@ -151,11 +157,13 @@ def test_no_router_no_heartbeat_from_a_silent_udp_port(tmp_path, cache, capsys) 
     assert lines["router"].startswith("FAIL") and f"127.0.0.1:{no_router}" in lines["router"]
 
 
-def test_no_cache_dir_and_unreachable_serial_link(tmp_path, cache, capsys, monkeypatch) -> None:
+def test_no_cache_dir_and_unreachable_serial_link(
+    tmp_path, cache, capsys, monkeypatch, router
+) -> None:
     missing = tmp_path / "no-such-cache"
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(missing))
     config = write_config(
-        tmp_path, link="serial:///dev/zenswarm-no-such-tty:57600", port=1, cache=missing
+        tmp_path, link="serial:///dev/zenswarm-no-such-tty:57600", port=router, cache=missing
     )
     code, lines = run_check(config, capsys)
     assert code == 1
@@ -164,8 +172,8 @@ def test_no_cache_dir_and_unreachable_serial_link(tmp_path, cache, capsys, monke
     assert "not checked" in lines["heartbeat"]
 
 
-def test_link_not_configured(tmp_path, cache, capsys) -> None:
-    config = write_config(tmp_path, link="", port=1, cache=cache)
+def test_link_not_configured(tmp_path, cache, capsys, router) -> None:
+    config = write_config(tmp_path, link="", port=router, cache=cache)
     code, lines = run_check(config, capsys)
     assert code == 1 and lines["link"] == "FAIL link: not configured (set [link] url)"
 
@@ -229,11 +237,46 @@ def test_a_json5_config_is_still_the_zenoh_configuration(tmp_path, cache, capsys
     assert lines[-1].startswith("FAIL router") and str(missing) in lines[-1]
 
 
-def test_without_numba_cache_dir_the_sources_pycache_is_checked(monkeypatch, capsys) -> None:
+def test_without_numba_cache_dir_the_sources_pycache_is_checked(
+    monkeypatch, capsys, router
+) -> None:
     monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
-    assert main(["--check", "--connect", "tcp/127.0.0.1:1"]) == 1  # no router on port 1
+    assert main(["--check", "--connect", f"tcp/127.0.0.1:{router}"]) == 1  # no simulator
     cache_line = capsys.readouterr().out.splitlines()[1]
     # numba's in-tree locator: __pycache__ next to the kernels' sources (writable here)
     assert cache_line == (
         f"ok   cache: NUMBA_CACHE_DIR not set: numba writes in {ROOT}/agent/planning/__pycache__"
     )
+
+
+SIGNING_KEY = bytes(range(32))  # the autopilot's key (any 32 bytes)
+
+
+@pytest.mark.parametrize("autopilot", [SIGNING_KEY], indirect=True, ids=["signed"])
+def test_signed_link_hears_the_autopilot_only_with_its_key(
+    tmp_path, cache, capsys, autopilot, router
+) -> None:
+    good, wrong = tmp_path / "good.key", tmp_path / "wrong.key"
+    good.write_bytes(SIGNING_KEY)
+    wrong.write_bytes(bytes(reversed(SIGNING_KEY)))
+    url = f"udpin://127.0.0.1:{autopilot}"
+    # the emulator heartbeats at 1 Hz of its clock, run at 4x: 2 s holds about eight of them
+    config = write_config(
+        tmp_path, link=url, port=router, cache=cache, signing_key=good, heartbeat_timeout_s=2.0
+    )
+    _, lines = run_check(config, capsys)
+    assert lines["link"] == f"ok   link: {url} open, signed"
+    assert lines["heartbeat"].startswith("ok") and "PX4" in lines["heartbeat"]
+    config = write_config(
+        tmp_path, link=url, port=router, cache=cache, signing_key=wrong, heartbeat_timeout_s=2.0
+    )
+    _, lines = run_check(config, capsys)
+    assert lines["heartbeat"].startswith("FAIL") and str(wrong) in lines["heartbeat"]
+
+
+def test_a_signing_key_of_the_wrong_size_is_a_config_error(tmp_path, cache, capsys) -> None:
+    short = tmp_path / "short.key"
+    short.write_bytes(bytes(16))
+    config = write_config(tmp_path, link="sim://", port=1, cache=cache, signing_key=short)
+    code, lines = run_check(config, capsys)
+    assert code == 1 and "link.signing_key" in lines["config"] and "32-byte" in lines["config"]
