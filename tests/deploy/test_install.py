@@ -55,14 +55,21 @@ def tree(prefix: Path) -> set[str]:
     }
 
 
+def build_leftovers() -> set[Path]:
+    """What a build in the checkout would leave: build/ and *.egg-info (an editable install of
+    the checkout, as `make test` does, has its own egg-info already: only new ones count)."""
+    return {p for p in (ROOT / "build", *ROOT.glob("*.egg-info")) if p.exists()}
+
+
 @pytest.fixture(scope="module")
-def installed(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+def installed(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str, set[Path]]:
     prefix = tmp_path_factory.mktemp("root")
-    return prefix, install(prefix, "--no-user")
+    before = build_leftovers()
+    return prefix, install(prefix, "--no-user"), before
 
 
 def test_tree_and_the_package_from_the_venv(installed) -> None:
-    prefix, output = installed
+    prefix, output, leftovers_before = installed
     for path in [
         "opt/zenswarm/venv/bin/swarm",
         "etc/zenswarm/agent.toml",
@@ -87,11 +94,11 @@ def test_tree_and_the_package_from_the_venv(installed) -> None:
     ).stdout
     assert where.startswith(str(prefix / "opt/zenswarm/venv"))  # installed, not the checkout
     assert f"would run: useradd {USERADD}" in output
-    assert not (ROOT / "build").exists() and not list(ROOT.glob("*.egg-info"))  # built a copy
+    assert build_leftovers() == leftovers_before  # it built a copy, not the checkout
 
 
 def test_configs_hold_what_was_asked(installed) -> None:
-    prefix, _ = installed
+    prefix, _, _ = installed
     etc = prefix / "etc/zenswarm"
     config = load_deploy_config(etc / "agent.toml")
     assert (config.agent.id, config.agent.fleet) == (3, "alpha")
@@ -107,7 +114,7 @@ def test_configs_hold_what_was_asked(installed) -> None:
 
 
 def test_units_point_into_the_prefix_and_verify(installed) -> None:
-    prefix, _ = installed
+    prefix, _, _ = installed
     units = prefix / "etc/systemd/system"
     agent = (units / "zenswarm-agent.service").read_text()
     cache = prefix / "var/cache/zenswarm"
@@ -130,7 +137,7 @@ def test_units_point_into_the_prefix_and_verify(installed) -> None:
 
 
 def test_numba_writes_its_cache_under_the_prefix(installed) -> None:
-    prefix, _ = installed
+    prefix, _, _ = installed
     cache = prefix / "var/cache/zenswarm/numba"
     code = (
         "import numpy as np; from agent.planning.heap import sift_up; "
@@ -151,7 +158,7 @@ def test_numba_writes_its_cache_under_the_prefix(installed) -> None:
 
 
 def test_second_run_is_idempotent_and_keeps_local_edits(installed) -> None:
-    prefix, _ = installed
+    prefix, _, _ = installed
     config = prefix / "etc/zenswarm/agent.toml"
     edited = config.read_text().replace("heartbeat_timeout_s = 3.0", "heartbeat_timeout_s = 7.0")
     config.write_text(edited)
