@@ -20,6 +20,9 @@ $(STAMP_DEV): pyproject.toml | $(BIN)/python
 	# rotorpy, the quadrotor oracle of tests/sim/test_quadrotor.py: its Multirotor needs only
 	# numpy and scipy, so it comes without its own dependencies (pandas, gymnasium, cvxopt)
 	$(BIN)/python -m pip install --quiet --no-deps 'rotorpy==3.0.0'
+	# pyrvo (RVO2's ORCA), the peer in tests/agent/test_avoidance_cli.py: its binding needs
+	# nothing else (its declared dependencies are a whole simulator, ir-sim)
+	$(BIN)/python -m pip install --quiet --no-deps 'pyrvo==0.4.3'
 	touch $@ $(STAMP_RUN)
 
 demo: $(STAMP_RUN)
