@@ -39,6 +39,42 @@ class AvoidanceConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_
     drca: AvoidanceParams = AvoidanceParams(separation_margin_m=0.1)
 
 
+class FlightConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """`[agent.flight]`: how a quadrotor flies its tasks (ground robots ignore it).
+
+    cruise_altitude_m: height (m, world z) of take-off and of the legs when the target gives
+        none; it must clear the vehicles' floor margin.
+    max_speed_mps / max_climb_mps: speed along the 3D path, and its vertical part, limits.
+    look_ahead_m: the 3D carrot's distance ahead of the closest path point.
+    arrival_tolerance_m: a goal is reached within this 3D distance (estimate) at a speed
+        below arrival_speed_mps.
+    land_speed_mps: descent rate of a landing (below the model's touchdown speed).
+    inflation_margin_m: clearance added to the rotor span when inflating buildings.
+    voxel_m: the 3D planning map's cell; ceiling_m: planning stays below this height.
+    floor_margin_m: planning stays this high above the ground (except take-off and landing).
+    align_s: IMU samples averaged at rest before the first take-off (gyro bias, level).
+    outer_every: the outer stages (track, avoid) run every so many ticks (control every tick).
+    """
+
+    cruise_altitude_m: Annotated[float, msgspec.Meta(gt=0, le=100)] = 2.0
+    max_speed_mps: Annotated[float, msgspec.Meta(gt=0, le=10)] = 1.0
+    max_climb_mps: Annotated[float, msgspec.Meta(gt=0, le=5)] = 0.5
+    look_ahead_m: Annotated[float, msgspec.Meta(gt=0, le=5)] = 0.3
+    arrival_tolerance_m: Annotated[float, msgspec.Meta(gt=0, le=2)] = 0.1
+    arrival_speed_mps: Annotated[float, msgspec.Meta(gt=0, le=2)] = 0.15
+    land_speed_mps: Annotated[float, msgspec.Meta(gt=0, le=2)] = 0.3
+    inflation_margin_m: NonNegative = 0.25
+    voxel_m: Annotated[float, msgspec.Meta(ge=0.05, le=2)] = 0.25
+    ceiling_m: Annotated[float, msgspec.Meta(gt=0, le=200)] = 6.0
+    floor_margin_m: NonNegative = 0.6
+    align_s: Annotated[float, msgspec.Meta(ge=0, le=10)] = 0.5
+    outer_every: Annotated[int, msgspec.Meta(ge=1, le=100)] = 2
+
+    def __post_init__(self) -> None:
+        if not self.floor_margin_m < self.cruise_altitude_m < self.ceiling_m:
+            raise ValueError("need floor_margin_m < cruise_altitude_m < ceiling_m")
+
+
 class AgentConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
     """pursuit: pure-pursuit look-ahead and speed limits. wheel_pi: PI gains of the wheel loops.
     inflation_margin_m: clearance added to the body radius when inflating obstacles.
@@ -49,6 +85,7 @@ class AgentConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fiel
     avoidance: collision avoidance between vehicles (AvoidanceConfig).
     central_timeout_s: failsafe: central gone this long (sim time) -> finish the current
         target, then hold.
+    flight: how quadrotors fly (FlightConfig).
     """
 
     pursuit: PursuitParams = PursuitParams()
@@ -61,6 +98,7 @@ class AgentConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fiel
     link_timeout_s: Positive = 1.0
     diagnosis: DiagnosisParams = DiagnosisParams()
     avoidance: AvoidanceConfig = AvoidanceConfig()
+    flight: FlightConfig = FlightConfig()
 
 
 def agent_config(scenario: Scenario, text: str = "", source: str = "<scenario>") -> AgentConfig:

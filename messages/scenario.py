@@ -8,6 +8,7 @@ so that a typo is reported with the section and field it is in.
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 import tomllib
 import typing
@@ -25,10 +26,15 @@ class ScenarioError(ValueError):
     """A scenario that cannot be used: the message names the file, the field and the line."""
 
 
-class Box(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+class Box(
+    msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True, omit_defaults=True
+):
     """An axis-aligned rectangular obstacle in the world frame (m).
 
     known: False for an obstacle absent from the vehicles' maps, seen only by their range sensors.
+    height_m: the box stands on the ground up to this height (m, world z); None: infinitely
+        tall (a wall, for ground robots and quadrotors alike). Boxes with heights make a 2.5D
+        city of buildings that a quadrotor may fly over.
     """
 
     xmin_m: float
@@ -36,10 +42,16 @@ class Box(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True)
     xmax_m: float
     ymax_m: float
     known: bool = True
+    height_m: PositiveFloat | None = None
 
     def __post_init__(self) -> None:
         if self.xmax_m <= self.xmin_m or self.ymax_m <= self.ymin_m:
             raise ValueError("a box needs xmax_m > xmin_m and ymax_m > ymin_m")
+
+    @property
+    def top_m(self) -> float:
+        """The box's top (m, world z): its height, or infinity for a wall."""
+        return math.inf if self.height_m is None else self.height_m
 
 
 class MapSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
@@ -61,18 +73,66 @@ class VehicleParams(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fi
     body_radius_m: PositiveFloat = 0.09
 
 
+class QuadrotorSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """`[quadrotor]`: the quadrotors' physical parameters (sim/vehicles/quadrotor.py
+    QuadrotorParams, the same names, units and defaults: Bouabdallah's 0.53 kg OS4), shared by
+    the sim and the agents. The model's own checks (e.g. body radius > arm) apply on top."""
+
+    mass_kg: PositiveFloat = 0.53
+    arm_length_m: PositiveFloat = 0.232
+    ixx_kgm2: PositiveFloat = 6.228e-3
+    iyy_kgm2: PositiveFloat = 6.228e-3
+    izz_kgm2: PositiveFloat = 1.121e-2
+    thrust_coefficient_ns2: PositiveFloat = 3.13e-5
+    drag_coefficient_nms2: PositiveFloat = 7.5e-7
+    rotor_inertia_kgm2: NonNegativeFloat = 6e-5
+    min_rotor_speed_radps: NonNegativeFloat = 0.0
+    max_rotor_speed_radps: PositiveFloat = 300.0
+    motor_time_constant_s: Annotated[float, msgspec.Meta(gt=0, le=1)] = 0.03
+    touchdown_speed_mps: PositiveFloat = 0.5
+    body_radius_m: PositiveFloat = 0.35
+    body_height_m: PositiveFloat = 0.15
+    linear_drag_coefficient_nspm: NonNegativeFloat = 0.0
+    gravity_mps2: PositiveFloat = 9.81
+
+    def __post_init__(self) -> None:
+        if self.min_rotor_speed_radps >= self.max_rotor_speed_radps:
+            raise ValueError("min_rotor_speed_radps must be below max_rotor_speed_radps")
+        if self.body_radius_m <= self.arm_length_m:
+            raise ValueError("body_radius_m must exceed arm_length_m (the rotor span)")
+        if 4 * self.thrust_coefficient_ns2 * self.max_rotor_speed_radps**2 <= (
+            self.mass_kg * self.gravity_mps2
+        ):
+            raise ValueError("the rotors at max_rotor_speed_radps cannot lift mass_kg")
+
+
+VehicleKind = Literal["ground", "quadrotor"]
+
+
 class VehicleSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
     """One vehicle: its id (>= 1), start pose in the world frame, and priority (higher arrives
-    first at a staggered rendezvous; ties by id)."""
+    first at a staggered rendezvous; ties by id).
+
+    kind: "ground" (a differential-drive robot, `[vehicle]`) or "quadrotor" (`[quadrotor]`).
+    z_m: start height of the body's bottom (m, world z); 0: on the ground. Ground robots: 0.
+    """
 
     id: Annotated[int, msgspec.Meta(ge=1, le=9999)]
     x_m: float
     y_m: float
     yaw_rad: float = 0.0
     priority: int = 0
+    kind: VehicleKind = "ground"
+    z_m: NonNegativeFloat = 0.0
+
+    def __post_init__(self) -> None:
+        if self.kind == "ground" and self.z_m != 0.0:
+            raise ValueError("a ground robot starts on the ground: z_m must be 0")
 
 
-class TargetSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+class TargetSpec(
+    msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True, omit_defaults=True
+):
     """A fixed target that appears at appear_at_s (sim time) at (x_m, y_m).
 
     units: how many units must meet there (a rendezvous, paper Fig. 3, when > 1): the closest
@@ -82,6 +142,8 @@ class TargetSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_field
     for_vehicles: the vehicles this target is for (empty: any). Central sends it to them,
         whatever the coordination mode, once they are free; several make a rendezvous of all
         of them (units is then their number).
+    z_m: the height (m, world z) at which a quadrotor hovers there; None: its cruise
+        altitude (`[agent.flight] cruise_altitude_m`). Ground robots ignore it.
     """
 
     id: Annotated[str, msgspec.Meta(pattern=r"^[A-Za-z0-9_.-]{1,32}$")]
@@ -91,6 +153,7 @@ class TargetSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_field
     units: Annotated[int, msgspec.Meta(ge=1, le=64)] = 1
     stagger_s: NonNegativeFloat = 0.0
     for_vehicles: tuple[Annotated[int, msgspec.Meta(ge=1, le=9999)], ...] = ()
+    z_m: PositiveFloat | None = None
 
     def __post_init__(self) -> None:
         named = len(self.for_vehicles)
@@ -175,6 +238,7 @@ class Scenario(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=
     sim: dict[str, Any] = {}
     agent: dict[str, Any] = {}
     central: dict[str, Any] = {}
+    quadrotor: QuadrotorSpec = QuadrotorSpec()
 
     def __post_init__(self) -> None:
         ids = [v.id for v in self.vehicles]
@@ -195,6 +259,11 @@ class Scenario(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=
                     f"target {target.id}: for_vehicles names vehicles {unknown}, which the "
                     "scenario does not have"
                 )
+
+
+def has_quadrotors(scenario: Scenario) -> bool:
+    """True when any vehicle of the scenario is a quadrotor."""
+    return any(v.kind == "quadrotor" for v in scenario.vehicles)
 
 
 def find_vehicle(scenario: Scenario, vehicle_id: int) -> VehicleSpec:

@@ -28,6 +28,15 @@ class Clock(msgspec.Struct, frozen=True, kw_only=True):
     lockstep: bool
 
 
+class ImuSample(msgspec.Struct, frozen=True, kw_only=True, array_like=True):
+    """One IMU sample of a quadrotor, body frame (front/left/up), taken at stamp_ns (sim time):
+    gyro_radps angular rate, accel_mps2 specific force (level at rest: (0, 0, +g))."""
+
+    stamp_ns: int
+    gyro_radps: tuple[float, float, float]
+    accel_mps2: tuple[float, float, float]
+
+
 class Sensors(msgspec.Struct, frozen=True, kw_only=True):
     """What one vehicle's own sensors measured over the tick that ended at header.stamp_ns.
 
@@ -39,6 +48,10 @@ class Sensors(msgspec.Struct, frozen=True, kw_only=True):
     battery_fraction: the battery's state of charge, 0..1.
     neighbour_*: a neighbour_link fault in force: the vehicle's radio delivers what the
         neighbours send this late (s) and loses this fraction of it.
+    Quadrotors only (ground robots leave them at their defaults; wheel fields are then 0):
+    imu: the IMU samples taken during the tick, oldest first (>= 200 Hz).
+    barometer_altitude_m: the barometer's altitude (m, world z, with drift), None when none.
+    battery_voltage_v: terminal voltage of the pack (V), 0 when not modelled.
     """
 
     header: Header
@@ -52,12 +65,17 @@ class Sensors(msgspec.Struct, frozen=True, kw_only=True):
     battery_fraction: float = 1.0
     neighbour_delay_s: float = 0.0
     neighbour_drop_fraction: float = 0.0
+    imu: tuple[ImuSample, ...] = ()
+    barometer_altitude_m: float | None = None
+    battery_voltage_v: float = 0.0
 
 
 class Actuation(msgspec.Struct, frozen=True, kw_only=True):
     """Motor commands for one vehicle, answering tick `tick` (this is also the lockstep ack).
 
     duty_*: motor duty cycle in [-1, 1]; the wheel's speed tends to duty * max wheel speed.
+    rotor_speeds_radps: a quadrotor's commanded rotor speeds W1..W4 (front, right, rear, left;
+        rad/s), held over the tick; () for a ground robot (duties 0 for a quadrotor).
     """
 
     header: Header
@@ -65,15 +83,22 @@ class Actuation(msgspec.Struct, frozen=True, kw_only=True):
     vehicle_id: int
     duty_left: float
     duty_right: float
+    rotor_speeds_radps: tuple[float, ...] = ()
 
 
 class Fix(msgspec.Struct, frozen=True, kw_only=True):
-    """One object seen by the overhead camera: a position in the world frame (m)."""
+    """One object seen by the overhead camera: a position in the world frame (m).
+
+    z_m: its height (m, world z; 0 for what is on the ground). yaw_rad: a quadrotor's yaw as
+    seen by the camera (rad, [-pi, pi)), None for others.
+    """
 
     object_kind: Literal["vehicle", "target"]
     object_id: str
     x_m: float
     y_m: float
+    z_m: float = 0.0
+    yaw_rad: float | None = None
 
 
 class CameraFrame(msgspec.Struct, frozen=True, kw_only=True):
@@ -89,12 +114,20 @@ class CameraFrame(msgspec.Struct, frozen=True, kw_only=True):
 
 
 class TruePose(msgspec.Struct, frozen=True, kw_only=True):
-    """A vehicle's true pose (ground truth; agents never read it)."""
+    """A vehicle's true pose (ground truth; agents never read it).
+
+    z_m: height of the body's reference point (m, world z; 0 on the ground). roll_rad,
+    pitch_rad: a quadrotor's attitude (Z-Y-X, rad). crashed: it touched down too fast.
+    """
 
     vehicle_id: int
     x_m: float
     y_m: float
     yaw_rad: float
+    z_m: float = 0.0
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0
+    crashed: bool = False
 
 
 class TrueTarget(msgspec.Struct, frozen=True, kw_only=True):
@@ -119,6 +152,14 @@ class VehicleContact(msgspec.Struct, frozen=True, kw_only=True):
     ongoing: bool
 
 
+class Crash(msgspec.Struct, frozen=True, kw_only=True):
+    """A quadrotor touching down faster than its model's touchdown_speed_mps at at_s (sim s)."""
+
+    vehicle_id: int
+    at_s: float
+    touchdown_speed_mps: float
+
+
 class Truth(msgspec.Struct, frozen=True, kw_only=True):
     """Ground truth of the world at one tick: for tests, the live view, summaries and recordings.
 
@@ -126,6 +167,7 @@ class Truth(msgspec.Struct, frozen=True, kw_only=True):
     collisions: times a vehicle's body started overlapping an obstacle or the map's edge.
     vehicle_contacts: every contact between two vehicles since the start (the first
         MAX_CONTACTS_LISTED of them); vehicle_contact_count counts them all.
+    crashes: every crash (a too fast touchdown) since the start; any fails the run.
     """
 
     header: Header
@@ -137,6 +179,7 @@ class Truth(msgspec.Struct, frozen=True, kw_only=True):
     collisions: int = 0
     vehicle_contacts: tuple[VehicleContact, ...] = ()
     vehicle_contact_count: int = 0
+    crashes: tuple[Crash, ...] = ()
 
 
 MAX_CONTACTS_LISTED = 100

@@ -63,6 +63,10 @@ class RunMonitor:
         self.paths: dict[int, list[tuple[float, list[tuple[float, float]]]]] = {}
         self.vehicle_contacts: list[dict[str, Any]] = []
         self.vehicle_contact_count = 0
+        # quadrotors: vehicle -> [(t_s, z_m)] true altitude, and the crashes
+        self.true_z: dict[int, list[tuple[float, float]]] = {}
+        self.flying = {v.id for v in scenario.vehicles if v.kind == "quadrotor"}
+        self.crashes: list[dict[str, Any]] = []
 
     @property
     def sim_time_s(self) -> float:
@@ -116,6 +120,16 @@ class RunMonitor:
             self.true_xy.setdefault(pose.vehicle_id, []).append(
                 (truth.sim_time_ns / NS, pose.x_m, pose.y_m)
             )
+            if pose.vehicle_id in self.flying:
+                self.true_z.setdefault(pose.vehicle_id, []).append(
+                    (truth.sim_time_ns / NS, pose.z_m)
+                )
+        for crash in truth.crashes[len(self.crashes) :]:
+            self.events.append(
+                f"{crash.at_s:6.2f} s  CRASH vehicle {crash.vehicle_id} "
+                f"(touchdown {crash.touchdown_speed_mps:.2f} m/s)"
+            )
+            self.crashes.append(msgspec.to_builtins(crash))
         for target in truth.targets:
             progress = self.targets.get(target.target_id)
             if progress is not None and target.appeared and progress.appeared_s is None:
@@ -231,9 +245,10 @@ class RunMonitor:
 
     @property
     def safe(self) -> bool:
-        """No contact of any kind so far: vehicle-vehicle, vehicle-obstacle, map edge."""
+        """No contact of any kind so far: vehicle-vehicle, vehicle-obstacle, map edge; and no
+        quadrotor crashed."""
         collisions = self.truth.collisions if self.truth else 0
-        return self.vehicle_contact_count == 0 and collisions == 0
+        return self.vehicle_contact_count == 0 and collisions == 0 and not self.crashes
 
     @property
     def success(self) -> bool:
@@ -260,6 +275,7 @@ class RunMonitor:
                     "estimated": self.estimated_xy.get(v.id, []),
                     "paths": self.paths.get(v.id, []),
                 }
+                | ({"altitude": self.true_z.get(v.id, [])} if v.id in self.flying else {})
                 for v in self.scenario.vehicles
             },
         }
@@ -280,6 +296,7 @@ class RunMonitor:
             "collisions": self.truth.collisions if self.truth else 0,
             "vehicle_contacts": self.vehicle_contacts,
             "vehicle_contact_count": self.vehicle_contact_count,
+            "crashes": self.crashes,
             "targets": [
                 vars(t)
                 | {"truth_at_appearance": {str(k): v for k, v in t.truth_at_appearance.items()}}

@@ -22,6 +22,7 @@ from messages.sim import (
     Actuation,
     CameraFrame,
     Clock,
+    Crash,
     FaultList,
     FaultRefusal,
     Fix,
@@ -35,11 +36,13 @@ from messages.sim import (
 from sim.config import SimConfig
 from sim.contacts import ContactEpisode, ContactTracker
 from sim.faults import FaultSchedule
+from sim.quad_vehicle import SimQuad, quadrotor_params
 from sim.vehicles.diffdrive import DiffDriveParams, DiffDriveState, step
 from sim.world import World
 
 NS = 1_000_000_000
 GROUND_BODY_HALF_HEIGHT_M = 0.05  # a ground robot's body: a 10 cm tall cylinder on the floor
+CAMERA_YAW_STD_RAD = 0.02  # the overhead camera's yaw noise on a quadrotor (quad_sensors default)
 
 
 @dataclass
@@ -78,6 +81,9 @@ class SimNode:
     new_refusals: list[FaultRefusal] = field(default_factory=list)  # since the shell looked
     _handled: set[tuple[str, int]] = field(default_factory=set)  # (sender, seq) injections
     _frames: list[CameraFrame] = field(default_factory=list)  # taken, not yet delivered
+    quads: dict[int, SimQuad] = field(default_factory=dict)  # the quadrotors, by id
+    crashes: list[Crash] = field(default_factory=list)
+    _imu: dict[int, tuple[Any, ...]] = field(default_factory=dict)  # last tick's IMU samples
 
     def __post_init__(self) -> None:
         vp = self.scenario.vehicle
@@ -96,7 +102,11 @@ class SimNode:
         )
         for fault in self.scenario.faults:
             self.faults.add(fault, 0.0, relative=False)
+        quad_params = quadrotor_params(self.scenario.quadrotor)
         for spec in self.scenario.vehicles:
+            if spec.kind == "quadrotor":
+                self.quads[spec.id] = SimQuad.create(spec, quad_params, self.config.dt_s, self.rng)
+                continue
             self.vehicles[spec.id] = SimVehicle(
                 vehicle_id=spec.id,
                 state=DiffDriveState(x_m=spec.x_m, y_m=spec.y_m, yaw_rad=spec.yaw_rad),
@@ -137,6 +147,10 @@ class SimNode:
                 continue
             key = self.keys.sensors(vehicle.vehicle_id)
             out.append((key, self._sensors(vehicle, key, now)))
+        for quad in self.quads.values():
+            if not self.link_dropped(quad.vehicle_id):
+                key = self.keys.sensors(quad.vehicle_id)
+                out.append((key, self._quad_sensors(quad, key, now)))
         out.append((self.keys.truth, self.truth()))
         return out
 
@@ -144,6 +158,10 @@ class SimNode:
         """Apply the newest actuation per vehicle (others keep their last) and step to tick+1."""
         now_s = self.time_s
         for vehicle_id, actuation in actuations.items():
+            quad = self.quads.get(vehicle_id)
+            if quad is not None and not self.link_dropped(vehicle_id):
+                quad.command_radps = _rotor_command(actuation.rotor_speeds_radps)
+                quad.last_actuation_s = now_s
             vehicle = self.vehicles.get(vehicle_id)
             if vehicle is not None and not self.link_dropped(vehicle_id):
                 vehicle.duty_left = _clip(actuation.duty_left)
@@ -152,7 +170,14 @@ class SimNode:
         for vehicle in self.vehicles.values():
             if now_s - vehicle.last_actuation_s > self.config.actuation_timeout_s:
                 vehicle.duty_left = vehicle.duty_right = 0.0  # the vehicle's own watchdog
+        for quad in self.quads.values():
+            if now_s - quad.last_actuation_s > self.config.actuation_timeout_s:
+                quad.command_radps = np.zeros(4)  # its watchdog: motors off (it falls)
         for fault in self.faults.fire_once(now_s, "kidnap"):
+            if fault.vehicle in self.quads:
+                reason = "a kidnap moves ground robots only"
+                self._refuse(FaultRefusal(sender="sim", seq=0, fault=fault, reason=reason))
+                continue
             vehicle = self.vehicles[fault.vehicle]
             late = self._kidnap_problem(fault)  # the vehicle moved since it was injected
             if late:
@@ -164,23 +189,62 @@ class SimNode:
                 y_m=vehicle.state.y_m + fault.dy_m,
             )
         tracks = [self._step_vehicle(vehicle, now_s) for vehicle in self.vehicles.values()]
-        self._check_contacts(now_s, np.stack(tracks))
+        ground = np.zeros((len(tracks), self.config.physics_substeps, 3))
+        if tracks:
+            ground[:, :, :2] = np.stack(tracks)
+        flying = [self._step_quad(quad, now_s) for quad in self.quads.values()]
+        self._check_contacts(now_s, ground, flying)
         self.tick += 1
 
-    def _check_contacts(self, now_s: float, tracks_xy: np.ndarray) -> None:
+    def _check_contacts(
+        self, now_s: float, ground_xyz: np.ndarray, quads_xyz: list[np.ndarray]
+    ) -> None:
         """Vehicle-vehicle contacts at every physics sub-step of the tick just stepped.
 
-        tracks_xy: (vehicles, substeps, 2) true positions at the end of each sub-step.
+        ground_xyz: (ground robots, substeps, 3) true positions at the end of each sub-step
+        (z = 0: the robot's cylinder is centred on the floor, GROUND_BODY_HALF_HEIGHT_M high
+        each way). quads_xyz: per quadrotor, (IMU periods, 3) its cylinder's centre at the end
+        of each period. Both are sampled on the finer of the two time grids (nearest end).
         """
-        ids = list(self.vehicles)
-        count, substeps = tracks_xy.shape[0], tracks_xy.shape[1]
-        radii = np.full(count, self.params.body_radius_m)
-        half_heights = np.full(count, GROUND_BODY_HALF_HEIGHT_M)
-        positions = np.zeros((count, 3))
+        ids = list(self.vehicles) + list(self.quads)
+        substeps = max([ground_xyz.shape[1], *(len(t) for t in quads_xyz)])
+        radii = np.array(
+            [self.params.body_radius_m] * len(self.vehicles)
+            + [q.params.body_radius_m for q in self.quads.values()]
+        )
+        half_heights = np.array(
+            [GROUND_BODY_HALF_HEIGHT_M] * len(self.vehicles)
+            + [q.half_height_m for q in self.quads.values()]
+        )
+        positions = np.zeros((len(ids), 3))
         for index in range(substeps):
-            positions[:, :2] = tracks_xy[:, index]
-            at_s = now_s + (index + 1) * self.config.dt_s / substeps
+            fraction = (index + 1) / substeps
+            positions[: len(self.vehicles)] = ground_xyz[:, _at(fraction, ground_xyz.shape[1])]
+            for row, track in enumerate(quads_xyz, start=len(self.vehicles)):
+                positions[row] = track[_at(fraction, len(track))]
+            at_s = now_s + fraction * self.config.dt_s
             self.new_contacts += self.contacts.observe(at_s, ids, positions, radii, half_heights)
+
+    def _step_quad(self, quad: SimQuad, now_s: float) -> np.ndarray:
+        """One tick of a quadrotor: the model and its IMU, obstacle contacts and crashes;
+        returns its cylinder centre (IMU periods, 3) at the end of every period."""
+        result = quad.tick(self.time_ns, self.config.dt_s, self.rng)
+        self._imu[quad.vehicle_id] = result.imu
+        if result.crash_speed_mps is not None:
+            self.crashes.append(
+                Crash(
+                    vehicle_id=quad.vehicle_id,
+                    at_s=now_s + self.config.dt_s,
+                    touchdown_speed_mps=result.crash_speed_mps,
+                )
+            )
+        radius = quad.params.body_radius_m
+        for x_m, y_m, centre_m in result.centres_m:
+            hit = self.world.in_collision_3d(x_m, y_m, centre_m - quad.half_height_m, radius)
+            if hit and not quad.in_collision:
+                quad.collisions += 1
+            quad.in_collision = hit
+        return result.centres_m
 
     def inject(self, message: InjectFault) -> FaultSpec | FaultRefusal | None:
         """A fault from the operator, from now (relative) or at its absolute sim time: the
@@ -207,6 +271,8 @@ class SimNode:
 
     def fault_problem(self, fault: FaultSpec) -> str | None:
         """Why the sim cannot apply `fault` now (None: it can)."""
+        if fault.vehicle in self.quads:
+            return "a kidnap moves ground robots only" if fault.kind == "kidnap" else None
         if fault.vehicle not in self.vehicles:
             known = ", ".join(str(v) for v in self.vehicles)
             return f"vehicle {fault.vehicle} does not exist (the vehicles are {known})"
@@ -295,7 +361,8 @@ class SimNode:
                     yaw_rad=v.state.yaw_rad,
                 )
                 for v in self.vehicles.values()
-            ),
+            )
+            + tuple(_true_pose(q) for q in self.quads.values()),
             targets=tuple(
                 TrueTarget(
                     target_id=t.id, x_m=t.x_m, y_m=t.y_m, appeared=self.time_s >= t.appear_at_s
@@ -303,7 +370,8 @@ class SimNode:
                 for t in self.scenario.targets
             ),
             late_ticks=self.late_ticks,
-            collisions=sum(v.collisions for v in self.vehicles.values()),
+            collisions=sum(v.collisions for v in self.vehicles.values())
+            + sum(q.collisions for q in self.quads.values()),
             vehicle_contacts=tuple(
                 VehicleContact(
                     vehicle_a=e.vehicle_a,
@@ -315,6 +383,7 @@ class SimNode:
                 for e in self.contacts.episodes[:MAX_CONTACTS_LISTED]
             ),
             vehicle_contact_count=len(self.contacts.episodes),
+            crashes=tuple(self.crashes),
         )
 
     def _sensors(self, vehicle: SimVehicle, key: str, now: int) -> Sensors:
@@ -341,6 +410,35 @@ class SimNode:
             neighbour_delay_s=max((f.delay_s for f in radio), default=0.0),
             neighbour_drop_fraction=max((f.drop_fraction for f in radio), default=0.0),
         )
+
+    def _quad_sensors(self, quad: SimQuad, key: str, now: int) -> Sensors:
+        """A quadrotor's IMU samples of the tick that just ended, barometer and battery."""
+        dt_s = self.config.dt_s
+        voltage_v, remaining = quad.battery(dt_s, self.rng)
+        return Sensors(
+            header=self.stamper.header(key, now),
+            tick=self.tick,
+            vehicle_id=quad.vehicle_id,
+            wheel_left_radps=0.0,
+            wheel_right_radps=0.0,
+            encoders_valid=False,
+            battery_fraction=remaining,
+            imu=self._imu.get(quad.vehicle_id, ()),
+            barometer_altitude_m=quad.barometer_m(dt_s, self.rng),
+            battery_voltage_v=voltage_v,
+        )
+
+    def _quad_fixes(self, now_s: float) -> list[tuple[str, float, float, float, float]]:
+        """(id, x, y, z, yaw) of every quadrotor the camera can see (camera faults applied)."""
+        seen = []
+        for quad in self.quads.values():
+            if self.faults.any_active(quad.vehicle_id, now_s, "camera_dropout"):
+                continue
+            bias = self.faults.active(quad.vehicle_id, now_s, "camera_bias")
+            x_m, y_m, z_m = quad.state.position_m
+            x_m, y_m = x_m + sum(f.dx_m for f in bias), y_m + sum(f.dy_m for f in bias)
+            seen.append((str(quad.vehicle_id), x_m, y_m, z_m, quad.state.attitude_rad[2]))
+        return seen
 
     def _camera_frame(self, now: int) -> CameraFrame:
         std = self.config.camera_std_m
@@ -375,6 +473,20 @@ class SimNode:
                     y_m=y + float(self.rng.normal(0.0, std)),
                 )
             )
+        for object_id, x, y, z, yaw in self._quad_fixes(now_s):
+            if self.rng.random() < self.config.camera_dropout:
+                continue
+            noise = self.rng.normal(0.0, std, 3)
+            fixes.append(
+                Fix(
+                    object_kind="vehicle",
+                    object_id=object_id,
+                    x_m=x + float(noise[0]),
+                    y_m=y + float(noise[1]),
+                    z_m=z + float(noise[2]),
+                    yaw_rad=_wrap(yaw + float(self.rng.normal(0.0, CAMERA_YAW_STD_RAD))),
+                )
+            )
         key = self.keys.camera
         return CameraFrame(
             header=self.stamper.header(key, now),
@@ -382,6 +494,36 @@ class SimNode:
             fixes=tuple(fixes),
             position_std_m=std,
         )
+
+
+def _at(fraction: float, count: int) -> int:
+    """The index of the sub-step of `count` that ends at or after `fraction` of the tick."""
+    return min(count - 1, max(0, math.ceil(fraction * count - 1e-9) - 1))
+
+
+def _rotor_command(speeds: tuple[float, ...]) -> np.ndarray:
+    """A quadrotor's rotor command from an Actuation: four finite speeds, else motors off."""
+    if len(speeds) != 4 or not all(math.isfinite(w) for w in speeds):
+        return np.zeros(4)
+    return np.array(speeds, dtype=float)
+
+
+def _wrap(angle_rad: float) -> float:
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _true_pose(quad: SimQuad) -> TruePose:
+    (x_m, y_m, z_m), (roll, pitch, yaw) = quad.state.position_m, quad.state.attitude_rad
+    return TruePose(
+        vehicle_id=quad.vehicle_id,
+        x_m=x_m,
+        y_m=y_m,
+        yaw_rad=yaw,
+        z_m=z_m,
+        roll_rad=roll,
+        pitch_rad=pitch,
+        crashed=quad.crashed,
+    )
 
 
 def _clip(duty: float) -> float:

@@ -47,6 +47,22 @@ class World:
             return True
         return any(distance_to_box(x_m, y_m, box) < body_radius_m for box in self.boxes)
 
+    def in_collision_3d(
+        self, x_m: float, y_m: float, bottom_m: float, body_radius_m: float
+    ) -> bool:
+        """A flying body (a vertical cylinder of body_radius_m whose bottom is at bottom_m, m)
+        leaves the map's rectangle, or overlaps a box whose top is above its bottom (a wall,
+        height None, always)."""
+        spec = self.spec
+        if not (body_radius_m <= x_m <= spec.width_m - body_radius_m):
+            return True
+        if not (body_radius_m <= y_m <= spec.height_m - body_radius_m):
+            return True
+        return any(
+            box.top_m > bottom_m and distance_to_box(x_m, y_m, box) < body_radius_m
+            for box in self.boxes
+        )
+
 
 def _boundary_points(box: Box, step_m: float) -> list[tuple[float, float]]:
     """Points on the box's surface every step_m, 1 mm inside it: a range return lies on the

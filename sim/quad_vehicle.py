@@ -1,0 +1,169 @@
+"""One simulated quadrotor inside the sim's tick: the 6-DoF model and its onboard sensors.
+
+The tick (sim dt, e.g. 10 ms) is cut into IMU periods of at most 1 / 200 s (the IMU's rate is
+the smallest multiple of the tick rate at or above `IMU_MIN_RATE_HZ`). Over each period the
+rotor command is held and the model (sim/vehicles/quadrotor.py) is stepped with its own RK4
+sub-steps (<= 2 ms); at the end of each the IMU is sampled (sim/vehicles/quad_sensors.py) and
+the vehicle's position is recorded for the contact checks. Once per tick: the barometer and the
+battery. The overhead camera's 3D fix and yaw are taken by the sim node with the camera's rate,
+latency and dropouts, like the ground robots' fixes.
+
+The body is a vertical cylinder of the model's rotor span (body_radius_m) and height
+body_height_m standing on the model's z (z = 0 on the ground): its centre is at z + h / 2.
+A touchdown faster than touchdown_speed_mps is a crash: recorded once, the vehicle then sits.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import msgspec
+import numpy as np
+
+from messages.scenario import QuadrotorSpec, VehicleSpec
+from messages.sim import ImuSample
+from sim.vehicles.quad_sensors import (
+    BarometerParams,
+    BatteryParams,
+    ImuBiases,
+    ImuParams,
+    discharge_mah,
+    initial_imu_biases,
+    measure_barometer,
+    measure_battery,
+    measure_imu,
+)
+from sim.vehicles.quadrotor import QuadrotorParams, QuadrotorState, StepResult, step
+
+NS = 1_000_000_000
+IMU_MIN_RATE_HZ = 200.0
+
+
+def quadrotor_params(spec: QuadrotorSpec) -> QuadrotorParams:
+    """The model's parameters from the scenario's `[quadrotor]` section (same field names)."""
+    return QuadrotorParams(**msgspec.structs.asdict(spec))
+
+
+def imu_periods_per_tick(dt_s: float) -> int:
+    """IMU samples per tick: the fewest that make the IMU rate >= IMU_MIN_RATE_HZ."""
+    return max(1, math.ceil(dt_s * IMU_MIN_RATE_HZ - 1e-9))
+
+
+@dataclass
+class TickResult:
+    """What one tick of one quadrotor gave: IMU samples, contact track (n, 3) of cylinder
+    centres, and the speed of a crash in the tick (None: no crash)."""
+
+    imu: tuple[ImuSample, ...]
+    centres_m: np.ndarray
+    crash_speed_mps: float | None
+
+
+@dataclass
+class SimQuad:
+    """A quadrotor's truth, its command and its sensors' own states."""
+
+    vehicle_id: int
+    params: QuadrotorParams
+    state: QuadrotorState
+    imu_params: ImuParams
+    biases: ImuBiases
+    baro_params: BarometerParams = field(default_factory=BarometerParams)
+    battery_params: BatteryParams = field(default_factory=BatteryParams)
+    command_radps: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    baro_drift_m: float = 0.0
+    charge_used_mah: float = 0.0
+    power_w: float = 0.0
+    crashed: bool = False
+    collisions: int = 0
+    in_collision: bool = False
+    distance_m: float = 0.0
+    last_actuation_s: float = 0.0
+    last: StepResult | None = None
+
+    @classmethod
+    def create(
+        cls, spec: VehicleSpec, params: QuadrotorParams, dt_s: float, rng: np.random.Generator
+    ) -> SimQuad:
+        imu = ImuParams(rate_hz=imu_periods_per_tick(dt_s) / dt_s)
+        state = QuadrotorState(
+            position_m=(spec.x_m, spec.y_m, spec.z_m),
+            attitude_rad=(0.0, 0.0, spec.yaw_rad),
+            on_ground=spec.z_m == 0.0,
+        )
+        if spec.z_m > 0.0:  # started in the air: rotors at hover speed
+            w = params.hover_rotor_speed_radps()
+            state = QuadrotorState(
+                position_m=state.position_m,
+                attitude_rad=state.attitude_rad,
+                rotor_speeds_radps=(w, w, w, w),
+            )
+        return cls(spec.id, params, state, imu, initial_imu_biases(imu, rng))
+
+    @property
+    def half_height_m(self) -> float:
+        return 0.5 * self.params.body_height_m
+
+    def centre_m(self) -> np.ndarray:
+        x, y, z = self.state.position_m
+        return np.array([x, y, z + self.half_height_m])
+
+    def tick(
+        self,
+        now_ns: int,
+        dt_s: float,
+        rng: np.random.Generator,
+        thrust_scale: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0),
+        wind_mps: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    ) -> TickResult:
+        """Step the model over one tick, sampling the IMU every period."""
+        periods = imu_periods_per_tick(dt_s)
+        h_s = dt_s / periods
+        command = np.zeros(4) if self.crashed else self.command_radps
+        samples: list[ImuSample] = []
+        centres = np.empty((periods, 3))
+        crash: float | None = None
+        for index in range(periods):
+            before = self.state.position_m
+            result = step(
+                self.state,
+                self.params,
+                command,
+                h_s,
+                wind_mps=wind_mps,
+                rotor_thrust_scale=thrust_scale,
+            )
+            self.state, self.last = result.state, result
+            self.distance_m += math.dist(before, self.state.position_m)
+            if result.crashed and not self.crashed:
+                self.crashed, crash = True, result.touchdown_speed_mps
+                command = np.zeros(4)
+            reading, self.biases = measure_imu(
+                self.biases,
+                self.imu_params,
+                result.body_rates_radps,
+                result.specific_force_body_mps2,
+                rng,
+            )
+            stamp = now_ns + round((index + 1) * h_s * NS)
+            samples.append(
+                ImuSample(
+                    stamp_ns=stamp, gyro_radps=reading.gyro_radps, accel_mps2=reading.accel_mps2
+                )
+            )
+            centres[index] = self.centre_m()
+        self.power_w = self.last.rotor_power_w if self.last is not None else 0.0
+        return TickResult(tuple(samples), centres, crash)
+
+    def barometer_m(self, dt_s: float, rng: np.random.Generator) -> float:
+        reading, self.baro_drift_m = measure_barometer(
+            self.baro_drift_m, self.baro_params, self.state.position_m[2], dt_s, rng
+        )
+        return reading.altitude_m
+
+    def battery(self, dt_s: float, rng: np.random.Generator) -> tuple[float, float]:
+        """(terminal voltage V, remaining fraction) after drawing this tick's power."""
+        reading = measure_battery(self.battery_params, self.charge_used_mah, self.power_w, rng)
+        self.charge_used_mah = discharge_mah(self.charge_used_mah, reading.current_a, dt_s)
+        return reading.voltage_v, reading.remaining_fraction
