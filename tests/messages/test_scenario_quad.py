@@ -54,7 +54,7 @@ def test_defaults_ground_robots_walls_and_the_models_params() -> None:
 @pytest.mark.parametrize(
     ("old", "new", "field", "line"),
     [
-        ('kind = "quadrotor"', 'kind = "blimp"', "vehicles[1].kind", 14),
+        ('kind = "quadrotor"', 'kind = "blimp"', "vehicles[1].kind", 15),
         ("mass_kg = 0.53", "mass_kg = -1", "quadrotor.mass_kg", 23),
         # a field of an inline table is found at its array's line (the finder is line based)
         ("height_m = 1.5 }", "height_m = 0.0 }", "map.obstacles[1].height_m", 5),
