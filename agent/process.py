@@ -12,8 +12,8 @@ from collections.abc import Sequence
 import zenoh
 
 from agent.config import agent_config
+from agent.factory import make_agent
 from agent.links.sim_link import SimLink
-from agent.node import AgentNode
 from messages.central import BidRequest
 from messages.command import Command
 from messages.keys import Keys
@@ -55,7 +55,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     scenario, text, source = obtain_scenario(session, keys, args.scenario, args.connect_timeout_s)
     config = agent_config(scenario, text, source)
     check_scenario(scenario, text, source, config.inflation_margin_m)  # impossible: exit 2
-    node = AgentNode(args.vehicle_id, scenario, config, keys)
+    node = make_agent(args.vehicle_id, scenario, config, keys)
     shell = Shell(session, keys, "agent", args.vehicle_id)
     install_stop_signals(shell.stop)
     link = SimLink(shell, args.vehicle_id)

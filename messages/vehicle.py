@@ -39,6 +39,7 @@ class VehicleState(msgspec.Struct, frozen=True, kw_only=True):
     stuck: collision avoidance has made no progress toward the carrot for
         `[agent.avoidance] stuck_after_s` (a deadlock: the next tie-break gives way to it).
     avoiding: the neighbours it is in conflict with now (collision avoidance active).
+    z_m, carrot_z_m: a quadrotor's height and its carrot's (m, world z); 0 on the ground.
     """
 
     header: Header
@@ -59,6 +60,8 @@ class VehicleState(msgspec.Struct, frozen=True, kw_only=True):
     last_command_id: int = -1
     stuck: bool = False
     avoiding: tuple[int, ...] = ()
+    z_m: float = 0.0
+    carrot_z_m: float = 0.0
 
 
 class Intent(msgspec.Struct, frozen=True, kw_only=True):

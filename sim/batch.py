@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from agent.config import agent_config
-from agent.node import AgentNode
+from agent.factory import make_agent
 from agent.planning.grid import scenario_grid
 from central.assignment.slots import slot_spacing_m
 from central.config import central_config
@@ -48,7 +48,7 @@ class BatchRun:
             is_free=costs.is_free,
             approach=costs.approach_point,
         )
-        self.agents = {v.id: AgentNode(v.id, scenario, config, keys) for v in scenario.vehicles}
+        self.agents = {v.id: make_agent(v.id, scenario, config, keys) for v in scenario.vehicles}
         self.monitor = RunMonitor(scenario)
         self.inboxes: dict[int, list[Any]] = {vid: [] for vid in self.agents}
         self.actuations: dict[int, Actuation] = {}

@@ -1,0 +1,512 @@
+"""The onboard agent of a quadrotor: the same mission and messages as the ground robot's
+(agent/node.py), with quadrotor stages:
+
+estimate (agent/pipeline/quad_estimate.py: aligned at rest, then IMU + camera + barometer)
+-> map and plan (agent/planning/flight_plan.py: 3D voxel A* over the buildings, inflated)
+-> track (agent/guidance/carrot3d.py: a 3D carrot with velocity feed-forward)
+-> avoid (DRCA in 3D, vertical offsets allowed, every outer_every ticks)
+-> control (QuadCascade: position setpoint at the carrot, yaw toward travel) -> rotor speeds.
+
+Flight phases follow the mission's modes: on the ground with no task the motors are off; a
+task climbs to the cruise altitude and flies the leg; on arrival (and while holding or
+blocked) it hovers where it is; Land (and a critical battery) descends at land_speed_mps and
+cuts the motors once down. `QuadAgentNode.step(inbox) -> outbox` like AgentNode.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from agent.avoidance import Drca, Neighbour, NoAvoidance, OwnVehicle
+from agent.bidding import BIDDING_MODES, FREE_MODES
+from agent.config import AgentConfig
+from agent.control.cascade import QuadCascade
+from agent.control.cascade_gains import CascadeParams, PositionSetpoint, VelocityGains
+from agent.control.mixer import MixerParams
+from agent.estimation.quad_estimator import QuadEstimate
+from agent.guidance.carrot3d import Carrot3D, Carrot3DParams, CarrotOutput
+from agent.mission import CentralWatch, Command, Effect, Event, Mission
+from agent.neighbours import NeighbourTable
+from agent.pipeline import NS
+from agent.pipeline.quad_estimate import QuadEstimation, own_quad_fixes
+from agent.planning.astar import PlanStatus
+from agent.planning.astar3d import WorldPath3D
+from agent.planning.flight_plan import FlightMapParams, FlightPlanner, flight_grid
+from messages.central import BidRequest
+from messages.command import FollowRoute, GoTo, Hold, Land, Release
+from messages.header import Stamper
+from messages.keys import Keys
+from messages.scenario import Scenario, find_vehicle
+from messages.sim import Actuation, CameraFrame, Sensors
+from messages.vehicle import (
+    Bid,
+    BidCost,
+    Health,
+    HealthLevel,
+    Intent,
+    Mode,
+    PathPlan,
+    VehicleState,
+)
+
+LANDED_BELOW_M = 0.05  # estimated height under which a descending vehicle is down
+YAW_RATE_RADPS = 0.8  # how fast the yaw setpoint turns toward the direction of travel
+TURN_YAW_ABOVE_MPS = 0.3  # horizontal feed-forward speed above which the yaw follows it
+CRITICAL_BATTERY = 0.1  # remaining fraction under which the vehicle lands (paper V)
+HEALTH_PERIOD_NS = NS
+# The carrot feeds velocity forward, not acceleration: while it speeds up or slows down the
+# velocity loop lags and its integrator winds up, then pulls the hover off by 10-20 cm for a
+# couple of seconds after arrival (the cascade's default 1.0). Horizontal steady forces (an
+# accelerometer bias) are the position filter's to estimate, so a small integral suffices.
+HORIZONTAL_VELOCITY_KI_PER_S2 = 0.2
+DEFAULT_DT_S = 0.01  # the first tick's length, before two stamps give it
+
+
+def cascade_params(scenario: Scenario) -> CascadeParams:
+    """The cascade's vehicle constants from the scenario's [quadrotor] section."""
+    q = scenario.quadrotor
+    mixer = MixerParams(
+        thrust_coefficient_n_s2=q.thrust_coefficient_ns2,
+        drag_coefficient_n_m_s2=q.drag_coefficient_nms2,
+        arm_length_m=q.arm_length_m,
+        min_rotor_speed_radps=q.min_rotor_speed_radps,
+        max_rotor_speed_radps=q.max_rotor_speed_radps,
+    )
+    return CascadeParams(
+        mass_kg=q.mass_kg,
+        inertia_kg_m2=(q.ixx_kgm2, q.iyy_kgm2, q.izz_kgm2),
+        mixer=mixer,
+        gravity_mps2=q.gravity_mps2,
+        velocity=VelocityGains(ki_per_s2=(HORIZONTAL_VELOCITY_KI_PER_S2, 2.0)),
+    )
+
+
+def neighbour_3d(intent: Intent) -> Neighbour:
+    """A neighbour for the 3D avoider from its Intent (ground robots: z = 0)."""
+    return Neighbour(
+        vehicle_id=intent.vehicle_id,
+        position_m=np.array(intent.position_m),
+        velocity_mps=np.array(intent.velocity_mps),
+        stamp_s=intent.header.stamp_ns / NS,
+        priority=intent.priority,
+        body_radius_m=intent.body_radius_m,
+        carrot_m=np.array(intent.carrot_m),
+        stuck=intent.stuck,
+        parked=intent.parked,
+    )
+
+
+class QuadAgentNode:
+    """One quadrotor's agent."""
+
+    def __init__(self, vehicle_id: int, scenario: Scenario, config: AgentConfig, keys: Keys):
+        self.vehicle_id, self.scenario, self.config, self.keys = vehicle_id, scenario, config, keys
+        start, flight, quad = find_vehicle(scenario, vehicle_id), config.flight, scenario.quadrotor
+        self.start_m = (start.x_m, start.y_m, start.z_m)
+        self.estimation = QuadEstimation(self.start_m, config.camera_std_m, flight.align_s)
+        self.map_params = FlightMapParams(
+            voxel_m=flight.voxel_m,
+            clearance_m=quad.body_radius_m + flight.inflation_margin_m,
+            floor_m=flight.floor_margin_m,
+            ceiling_m=flight.ceiling_m,
+            cruise_m=flight.cruise_altitude_m,
+        )
+        self.planner = FlightPlanner(flight_grid(scenario.map, self.map_params), self.map_params)
+        self.carrot_params = Carrot3DParams(
+            max_speed_mps=flight.max_speed_mps,
+            max_climb_mps=flight.max_climb_mps,
+            look_ahead_m=flight.look_ahead_m,
+            arrival_tolerance_m=flight.arrival_tolerance_m,
+            arrival_speed_mps=flight.arrival_speed_mps,
+        )
+        self.tracker: Carrot3D | None = None
+        self.path_m = np.zeros((0, 3))
+        self.cascade = QuadCascade(cascade_params(scenario))
+        self.mission = Mission()
+        self.central = CentralWatch(config.central_timeout_s)
+        self.stamper = Stamper(f"agent/{vehicle_id}")
+        settings = config.avoidance
+        drca = dataclasses.replace(
+            settings.drca, max_speed_mps=flight.max_speed_mps, max_lateral_offset_m=0.8
+        )
+        self.avoider = Drca(drca) if settings.method == "drca" else NoAvoidance(drca)
+        self.priority, self.body_radius_m = start.priority, quad.body_radius_m
+        radio_rng = np.random.default_rng([abs(scenario.seed), vehicle_id])
+        self.neighbours = NeighbourTable(vehicle_id, radio_rng)
+        self.airborne = start.z_m > 0.0
+        self.hold_m: tuple[float, float, float] | None = None
+        self.yaw_sp = start.yaw_rad
+        self.estimate: QuadEstimate | None = None
+        self.last_carrot: CarrotOutput | None = None
+        self.avoid_velocity: np.ndarray | None = None
+        self.conflicts: tuple[int, ...] = ()
+        self.stuck = False
+        self.battery_fraction = 1.0
+        self.last_state_ns = self.last_health_ns = self.last_intent_ns = -(10**18)
+        self.new_path = False
+        self.distance_m = 0.0
+        self.ticks = 0
+        self.last_rotors: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+
+    # what the batch run and tests read
+    @property
+    def mode(self) -> Mode:
+        return self.mission.mode
+
+    @property
+    def visited(self) -> list[str]:
+        return self.mission.visited
+
+    # -- the step --------------------------------------------------------------------------
+    def step(self, inbox: list[Any]) -> list[tuple[str, Any]]:
+        """Handle everything that arrived; on Sensors, run the tick's stages and actuate."""
+        out: list[tuple[str, Any]] = []
+        mode_before, visited_before = self.mission.mode, len(self.mission.visited)
+        reading: Sensors | None = None
+        for message in inbox:
+            match message:
+                case Sensors() if message.vehicle_id == self.vehicle_id:
+                    reading = message
+                    self.neighbours.set_radio(
+                        message.neighbour_delay_s, message.neighbour_drop_fraction
+                    )
+                case Intent():
+                    self.neighbours.receive(message, self._now_s())
+                case CameraFrame():
+                    self.estimation.add_fixes(own_quad_fixes(message, self.vehicle_id))
+                case GoTo() | Hold() | Land() | FollowRoute() | Release() if (
+                    message.vehicle_id == self.vehicle_id
+                ):
+                    self._command(message)
+                case BidRequest():
+                    out.append(self._bid(message))
+        if reading is not None:
+            actuation = self._tick(reading)
+            out += self._intent(reading.header.stamp_ns, mode_before)
+            out.append(actuation)
+        return out + self._reports(mode_before, visited_before)
+
+    def _now_s(self) -> float:
+        return (self.estimation.last_stamp_ns or 0) / NS
+
+    def _position(self) -> tuple[float, float, float]:
+        if self.estimate is None:
+            return self.start_m
+        p = self.estimate.position_m
+        return (float(p[0]), float(p[1]), float(p[2]))
+
+    def _tick(self, reading: Sensors) -> tuple[str, Actuation]:
+        """Estimate, track, avoid, control, diagnose: the rotor speeds for this tick."""
+        self.ticks += 1
+        previous, last_ns = self._position(), self.estimation.last_stamp_ns
+        dt_s = (reading.header.stamp_ns - last_ns) / NS if last_ns is not None else 0.0
+        dt_s = dt_s if 0.0 < dt_s < 1.0 else DEFAULT_DT_S
+        self.estimate = self.estimation.step(reading)
+        self.distance_m += math.dist(previous, self._position())
+        self.battery_fraction = reading.battery_fraction
+        rotors = self._control(dt_s)
+        if reading.battery_fraction < CRITICAL_BATTERY:
+            self._carry_out(self.mission.on(Event.CRITICAL_FAULT))
+        self.last_rotors = rotors
+        key = self.keys.actuation(self.vehicle_id)
+        return key, Actuation(
+            header=self.stamper.header(key, reading.header.stamp_ns),
+            tick=reading.tick,
+            vehicle_id=self.vehicle_id,
+            duty_left=0.0,
+            duty_right=0.0,
+            rotor_speeds_radps=rotors,
+        )
+
+    def _control(self, dt_s: float) -> tuple[float, float, float, float]:
+        """The cascade on the estimate toward this tick's setpoint; motors off on the ground."""
+        estimate = self.estimate
+        if estimate is None or not self.airborne:
+            self.cascade.reset()
+            return (0.0, 0.0, 0.0, 0.0)
+        setpoint = self._setpoint(estimate, dt_s)
+        if setpoint is None:
+            self.cascade.reset()
+            return (0.0, 0.0, 0.0, 0.0)
+        output = self.cascade.update(estimate, setpoint, dt_s)
+        w = output.rotor_speeds_radps
+        return (float(w[0]), float(w[1]), float(w[2]), float(w[3]))
+
+    def _setpoint(self, estimate: QuadEstimate, dt_s: float) -> PositionSetpoint | None:
+        """Track the carrot while going, hover at the hold point, or descend to land."""
+        here = np.asarray(estimate.position_m, dtype=float)
+        velocity = np.asarray(estimate.velocity_mps, dtype=float)
+        if self.mission.mode is Mode.GOING and self.tracker is not None:
+            carrot = self.tracker.step(here, float(np.linalg.norm(velocity)), dt_s)
+            self.last_carrot = carrot
+            if self.ticks % self.config.flight.outer_every == 0:
+                self._avoid(here, velocity, carrot)
+            if carrot.arrived:
+                self.hold_m = carrot.carrot_m
+                self._carry_out(self.mission.arrived(self.central_lost()))
+            target, feed = np.array(carrot.carrot_m), np.array(carrot.velocity_mps)
+            if self.avoid_velocity is not None:
+                feed = self.avoid_velocity
+                target = here + feed * 0.2
+            self._turn_yaw(feed, dt_s)
+            return PositionSetpoint(_vec(target), _vec(feed), self.yaw_sp)
+        if self.hold_m is None:
+            self.hold_m = _vec(here)
+        if self.mission.mode is Mode.LANDED:
+            x, y, z = self.hold_m
+            speed = self.config.flight.land_speed_mps
+            self.hold_m = (x, y, max(z - speed * dt_s, -0.2))
+            if here[2] < LANDED_BELOW_M and abs(velocity[2]) < 0.15:
+                self.airborne = False
+                return None
+            return PositionSetpoint(
+                self.hold_m, (0.0, 0.0, -speed if z > -0.2 else 0.0), self.yaw_sp
+            )
+        return PositionSetpoint(self.hold_m, (0.0, 0.0, 0.0), self.yaw_sp)
+
+    def _turn_yaw(self, feed: np.ndarray, dt_s: float) -> None:
+        if math.hypot(feed[0], feed[1]) < TURN_YAW_ABOVE_MPS:
+            return
+        wanted = math.atan2(feed[1], feed[0])
+        error = (wanted - self.yaw_sp + math.pi) % (2 * math.pi) - math.pi
+        step = YAW_RATE_RADPS * dt_s
+        self.yaw_sp += max(-step, min(step, error))
+        self.yaw_sp = (self.yaw_sp + math.pi) % (2 * math.pi) - math.pi
+
+    def _avoid(self, here: np.ndarray, velocity: np.ndarray, carrot: CarrotOutput) -> None:
+        """DRCA in 3D on a carrot 1 m ahead on the path: a velocity override while dodging."""
+        assert self.tracker is not None
+        now_s = self._now_s()
+        near = self.neighbours.within(
+            here[0], here[1], self.config.avoidance.neighbour_range_m, now_s
+        )
+        ahead = self.tracker.point(min(self.tracker.length_m, carrot.progress_m + 1.0))
+        preferred = float(np.linalg.norm(carrot.velocity_mps))
+        own = OwnVehicle(self.vehicle_id, here, velocity, self.priority, self.body_radius_m)
+        result = self.avoider.step(
+            own, ahead, preferred, [neighbour_3d(i) for i in near], now_s, self._is_free
+        )
+        self.conflicts, self.stuck = result.conflicts, result.stuck
+        if not result.active:
+            self.avoid_velocity = None
+            return
+        heading = result.carrot_m - here
+        norm = float(np.linalg.norm(heading))
+        self.avoid_velocity = heading / norm * result.speed_mps if norm > 1e-6 else np.zeros(3)
+
+    def _is_free(self, point_m: np.ndarray) -> bool:
+        grid = self.planner.grid
+        cell = grid.spec.world_to_voxel(*(float(v) for v in point_m))
+        return bool(grid.spec.in_bounds(*cell) and not grid.inflated[cell])
+
+    # -- the mission -----------------------------------------------------------------------
+    def goal_m(self) -> tuple[float, float, float] | None:
+        """The current stop in 3D: the target's z_m, else the cruise altitude."""
+        goal = self.mission.goal_xy
+        if goal is None:
+            return None
+        z = self.config.flight.cruise_altitude_m
+        for target in self.scenario.targets:
+            if target.id == self.mission.task_id and target.z_m is not None:
+                z = target.z_m
+        return (goal[0], goal[1], z)
+
+    def _command(self, command: Command) -> None:
+        effect = self.mission.command(command)
+        if effect is not None:
+            self._carry_out(effect)
+
+    def _carry_out(self, effect: Effect, path: WorldPath3D | None = None) -> None:
+        match effect:
+            case Effect.START_LEG:
+                goal = self.goal_m()
+                assert goal is not None  # the mission set it as the leg started
+                self._follow(self.planner.leg(self._position(), goal))
+            case Effect.FOLLOW if path is not None:
+                self.tracker = Carrot3D(self.carrot_params, path.points_xyz)
+                self.path_m, self.new_path, self.airborne = path.points_xyz, True, True
+                self.hold_m, self.avoid_velocity = None, None
+            case Effect.STOP | Effect.DROP_TASK:
+                if self.tracker is not None and self.last_carrot is not None:
+                    self.hold_m = self.last_carrot.carrot_m
+                self.tracker, self.avoid_velocity = None, None
+
+    def _follow(self, path: WorldPath3D) -> None:
+        event = Event.PATH_OK if path.status is PlanStatus.OK else Event.PATH_BLOCKED
+        self._carry_out(self.mission.on(event), path)
+
+    def set_central_alive(self, alive: bool) -> None:
+        self.central.set_alive(alive, self.estimation.last_stamp_ns or 0)
+
+    def central_lost(self) -> bool:
+        return self.central.lost(self.estimation.last_stamp_ns)
+
+    def _bid(self, request: BidRequest) -> tuple[str, Bid]:
+        """3D path lengths to each target, from here (on the ground: with the climb)."""
+        costs: list[BidCost] = []
+        mode = self.mission.mode
+        if mode in BIDDING_MODES:
+            speed = self.config.flight.max_speed_mps
+            for target in request.targets:
+                z = self.config.flight.cruise_altitude_m
+                for spec in self.scenario.targets:
+                    if spec.id == target.target_id and spec.z_m is not None:
+                        z = spec.z_m
+                path = self.planner.leg(self._position(), (target.x_m, target.y_m, z))
+                ok = path.status is PlanStatus.OK
+                costs.append(
+                    BidCost(
+                        target_id=target.target_id,
+                        reachable=ok,
+                        path_length_m=path.length_m if ok else -1.0,
+                        min_travel_s=path.length_m / speed if ok else -1.0,
+                    )
+                )
+        key = self.keys.bid(self.vehicle_id)
+        return key, Bid(
+            header=self.stamper.header(key, self.estimation.last_stamp_ns or 0),
+            vehicle_id=self.vehicle_id,
+            round_id=request.round_id,
+            available=mode in FREE_MODES,
+            costs=tuple(costs),
+        )
+
+    def stop_actuation(self) -> Actuation:
+        """Motors off, for the failsafe when the vehicle link goes silent (tick -1)."""
+        self.cascade.reset()
+        key = self.keys.actuation(self.vehicle_id)
+        return Actuation(
+            header=self.stamper.header(key, self.estimation.last_stamp_ns or 0),
+            tick=-1,
+            vehicle_id=self.vehicle_id,
+            duty_left=0.0,
+            duty_right=0.0,
+            rotor_speeds_radps=(0.0, 0.0, 0.0, 0.0),
+        )
+
+    def warm_up(self) -> None:
+        """Compile the voxel search now, so that the first bid does not stall a tick."""
+        self.planner.leg(self.start_m, (self.start_m[0], self.start_m[1], self.map_params.cruise_m))
+
+    # -- reports ---------------------------------------------------------------------------
+    def _intent(self, stamp_ns: int, mode_before: Mode) -> list[tuple[str, Any]]:
+        period = int(NS / self.config.avoidance.share_rate_hz)
+        changed = self.mission.mode != mode_before
+        if not changed and stamp_ns - self.last_intent_ns < period:
+            return []
+        self.last_intent_ns = stamp_ns
+        here = self._position()
+        velocity = self.estimate.velocity_mps if self.estimate is not None else np.zeros(3)
+        guidance = self.last_carrot if self.mission.mode is Mode.GOING else None
+        moving = guidance is not None
+        carrot = guidance.carrot_m if guidance is not None else here
+        key = self.keys.intent(self.vehicle_id)
+        return [
+            (
+                key,
+                Intent(
+                    header=self.stamper.header(key, stamp_ns),
+                    vehicle_id=self.vehicle_id,
+                    position_m=here,
+                    velocity_mps=_vec(velocity),
+                    carrot_m=carrot,
+                    priority=self.priority,
+                    body_radius_m=self.body_radius_m,
+                    stuck=self.stuck,
+                    parked=not moving,
+                    remaining_m=self.last_carrot.remaining_m
+                    if moving and self.last_carrot
+                    else 0.0,
+                ),
+            )
+        ]
+
+    def _reports(self, mode_before: Mode, visited_before: int) -> list[tuple[str, Any]]:
+        """Health at 1 Hz, a new path, the state on a change or at state_rate_hz."""
+        out: list[tuple[str, Any]] = []
+        stamp, vid = self.estimation.last_stamp_ns, self.vehicle_id
+        if stamp is None:
+            return out
+        if stamp - self.last_health_ns >= HEALTH_PERIOD_NS:
+            self.last_health_ns = stamp
+            key = self.keys.health(vid)
+            low = self.battery_fraction < CRITICAL_BATTERY
+            out.append(
+                (
+                    key,
+                    Health(
+                        header=self.stamper.header(key, stamp),
+                        vehicle_id=vid,
+                        level=HealthLevel.CRITICAL if low else HealthLevel.OK,
+                        fault_codes=("battery_low",) if low else (),
+                    ),
+                )
+            )
+        if self.new_path:
+            self.new_path = False
+            key = self.keys.path(vid)
+            points = tuple((float(p[0]), float(p[1])) for p in self.path_m)
+            out.append(
+                (
+                    key,
+                    PathPlan(
+                        header=self.stamper.header(key, stamp),
+                        vehicle_id=vid,
+                        task_id=self.mission.task_id,
+                        points_xy=points,
+                    ),
+                )
+            )
+        period = int(NS / self.config.state_rate_hz)
+        if (
+            self.mission.mode != mode_before
+            or len(self.mission.visited) != visited_before
+            or stamp - self.last_state_ns >= period
+        ):
+            self.last_state_ns = stamp
+            key = self.keys.state(vid)
+            out.append((key, self._state(self.stamper.header(key, stamp))))
+        return out
+
+    def _state(self, header: Any) -> VehicleState:
+        x, y, z = self._position()
+        estimate = self.estimate
+        yaw = estimate.attitude_rad[2] if estimate is not None else 0.0
+        speed = float(np.linalg.norm(estimate.velocity_mps)) if estimate is not None else 0.0
+        std = (
+            float(math.sqrt(max(np.linalg.eigvalsh(estimate.position_covariance_m2))))
+            if estimate is not None
+            else 0.0
+        )
+        going = self.mission.mode is Mode.GOING and self.last_carrot is not None
+        carrot = self.last_carrot.carrot_m if going and self.last_carrot else (x, y, z)
+        return VehicleState(
+            header=header,
+            vehicle_id=self.vehicle_id,
+            x_m=x,
+            y_m=y,
+            yaw_rad=yaw,
+            speed_mps=speed,
+            turn_rate_radps=0.0,
+            position_std_m=std,
+            carrot_x_m=carrot[0],
+            carrot_y_m=carrot[1],
+            mode=self.mission.mode,
+            task_id=self.mission.task_id,
+            path_remaining_m=self.last_carrot.remaining_m if going and self.last_carrot else 0.0,
+            distance_travelled_m=self.distance_m,
+            visited_ids=tuple(self.mission.visited),
+            last_command_id=self.mission.last_command_id,
+            stuck=self.stuck,
+            avoiding=self.conflicts,
+            z_m=z,
+            carrot_z_m=carrot[2],
+        )
+
+
+def _vec(v: Any) -> tuple[float, float, float]:
+    return (float(v[0]), float(v[1]), float(v[2]))
