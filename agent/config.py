@@ -60,8 +60,8 @@ class FlightConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fie
     max_speed_mps: Annotated[float, msgspec.Meta(gt=0, le=10)] = 1.0
     max_climb_mps: Annotated[float, msgspec.Meta(gt=0, le=5)] = 0.5
     look_ahead_m: Annotated[float, msgspec.Meta(gt=0, le=5)] = 0.3
-    arrival_tolerance_m: Annotated[float, msgspec.Meta(gt=0, le=2)] = 0.1
-    arrival_speed_mps: Annotated[float, msgspec.Meta(gt=0, le=2)] = 0.15
+    arrival_tolerance_m: Annotated[float, msgspec.Meta(gt=0, le=2)] = 0.05
+    arrival_speed_mps: Annotated[float, msgspec.Meta(gt=0, le=2)] = 0.1
     land_speed_mps: Annotated[float, msgspec.Meta(gt=0, le=2)] = 0.3
     inflation_margin_m: NonNegative = 0.25
     voxel_m: Annotated[float, msgspec.Meta(ge=0.05, le=2)] = 0.25

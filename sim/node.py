@@ -113,6 +113,11 @@ class SimNode:
             )
 
     @property
+    def vehicle_ids(self) -> set[int]:
+        """Every vehicle's id, ground robots and quadrotors."""
+        return set(self.vehicles) | set(self.quads)
+
+    @property
     def time_ns(self) -> int:
         return self.tick * self.dt_ns
 

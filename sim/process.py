@@ -175,7 +175,7 @@ def _collect_lockstep(
     deadline = time.monotonic() + node.config.lockstep_timeout_s
     answers: dict[int, Actuation] = {}
     while not shell.stop.is_set():
-        live = {v for v in peers.live_agents() & set(node.vehicles) if not node.link_dropped(v)}
+        live = {v for v in peers.live_agents() & node.vehicle_ids if not node.link_dropped(v)}
         if not live:  # nobody to wait for: keep wall-clock pace rather than racing ahead
             shell.stop.wait(node.config.dt_s / node.config.realtime_speed)
             return answers, 0
