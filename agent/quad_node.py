@@ -143,6 +143,9 @@ class QuadAgentNode:
         self.estimate: QuadEstimate | None = None
         self.last_carrot: CarrotOutput | None = None
         self.avoid_velocity: np.ndarray | None = None
+        self.last_feed: np.ndarray | None = None  # the carrot's velocity at the last tick
+        kp_h, kp_v = self.cascade.params.velocity.kp_per_s
+        self.velocity_kp = np.array([kp_h, kp_h, kp_v])
         self.conflicts: tuple[int, ...] = ()
         self.stuck = False
         self.battery_fraction = 1.0
@@ -249,6 +252,7 @@ class QuadAgentNode:
                 self.hold_m = carrot.carrot_m
                 self._carry_out(self.mission.arrived(self.central_lost()))
             target, feed = np.array(carrot.carrot_m), np.array(carrot.velocity_mps)
+            feed = feed + self._acceleration_lead(feed, dt_s)
             if self.avoid_velocity is not None:
                 feed = self.avoid_velocity
                 target = here + feed * 0.2
@@ -267,6 +271,16 @@ class QuadAgentNode:
                 self.hold_m, (0.0, 0.0, -speed if z > -0.2 else 0.0), self.yaw_sp
             )
         return PositionSetpoint(self.hold_m, (0.0, 0.0, 0.0), self.yaw_sp)
+
+    def _acceleration_lead(self, velocity_mps: np.ndarray, dt_s: float) -> np.ndarray:
+        """The carrot's acceleration fed forward through the velocity loop: the cascade takes
+        no acceleration setpoint, but its velocity loop turns an error e into kp e of
+        acceleration, so a velocity setpoint ahead by a / kp asks for the carrot's a at once
+        (without it the vehicle overshoots the goal by ~15 cm on a 0.5 m/s^2 stop)."""
+        previous = self.last_feed if self.last_feed is not None else velocity_mps
+        self.last_feed = velocity_mps
+        acceleration = (velocity_mps - previous) / dt_s if dt_s > 0 else np.zeros(3)
+        return acceleration / self.velocity_kp
 
     def _turn_yaw(self, feed: np.ndarray, dt_s: float) -> None:
         if math.hypot(feed[0], feed[1]) < TURN_YAW_ABOVE_MPS:
@@ -329,7 +343,7 @@ class QuadAgentNode:
             case Effect.FOLLOW if path is not None:
                 self.tracker = Carrot3D(self.carrot_params, path.points_xyz)
                 self.path_m, self.new_path, self.airborne = path.points_xyz, True, True
-                self.hold_m, self.avoid_velocity = None, None
+                self.hold_m, self.avoid_velocity, self.last_feed = None, None, None
             case Effect.STOP | Effect.DROP_TASK:
                 if self.tracker is not None and self.last_carrot is not None:
                     self.hold_m = self.last_carrot.carrot_m

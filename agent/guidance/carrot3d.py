@@ -10,6 +10,8 @@ Each step it advances by v dt, where the speed v is the smallest of:
   the corner speed v_c = corner_dv_mps / (2 sin(turn / 2)): the velocity jump at the corner,
   2 v sin(turn / 2), is then at most corner_dv_mps (the position loop turns that into a
   deviation of about corner_dv_mps over its bandwidth);
+- the speed a moment ago plus decel_mps2 dt: it speeds up at that rate too (from rest, and
+  after a corner: the velocity feed-forward never jumps by more than corner_dv_mps);
 - a leash: the carrot stays within look_ahead_m of the vehicle's projection on the path (the
   carrot waits when the vehicle lags, e.g. while dodging a neighbour).
 
@@ -76,6 +78,7 @@ class Carrot3D:
         self.corner_mps = self._corner_speeds()
         self.s_ref = 0.0
         self.s_vehicle = 0.0
+        self.speed_mps = 0.0  # the carrot's speed along the path at the last step
 
     def _corner_speeds(self) -> np.ndarray:
         """v_c at every vertex (0 at the goal, max at the start)."""
@@ -126,13 +129,15 @@ class Carrot3D:
         p = self.params
         position = np.asarray(position_m, dtype=float)
         self.s_vehicle = self.project(position)
-        speed = self.speed_at(self.s_ref)
+        speed = min(self.speed_at(self.s_ref), self.speed_mps + p.decel_mps2 * dt_s)
         leash = self.s_vehicle + p.look_ahead_m
+        before = self.s_ref
         self.s_ref = min(self.length_m, max(self.s_ref, min(self.s_ref + speed * dt_s, leash)))
         if self.length_m - self.s_ref < 1e-3:  # sqrt(2 a d) -> 0: close the last millimetre
             self.s_ref = self.length_m
+        self.speed_mps = min(speed, (self.s_ref - before) / dt_s) if dt_s > 0 else 0.0
         carrot = self.point(self.s_ref)
-        velocity = self.tangents[self._segment(self.s_ref)] * self.speed_at(self.s_ref)
+        velocity = self.tangents[self._segment(self.s_ref)] * self.speed_mps
         if self.s_ref >= self.length_m:
             velocity = np.zeros(3)
         at_goal = self.s_ref >= self.length_m
