@@ -36,6 +36,11 @@ from messages.scenario import Scenario, find_vehicle
 from messages.sim import Actuation, CameraFrame, Sensors
 from messages.vehicle import Bid, Intent, Mode
 
+# A neighbour whose Intent puts it higher than this (m, world z) flies above a ground robot's
+# 10 cm body with a quadrotor's rotor span of room to spare: not a conflict in the plane.
+# Ground robots report z = 0, so a ground-only swarm is unaffected.
+FLYING_ABOVE_M = 0.5
+
 
 class AgentNode:
     """One vehicle's agent: the stages' state, the mission, and what is due to publish."""
@@ -171,7 +176,11 @@ class AgentNode:
         x, y = self.estimation.position_xy
         near = self.neighbours.within(x, y, self.config.avoidance.neighbour_range_m, now_s)
         horizon_s = self.config.avoidance.drca.horizon_s
-        return tuple(neighbour_from(intent, horizon_s) for intent in near)
+        return tuple(
+            neighbour_from(intent, horizon_s)
+            for intent in near
+            if intent.position_m[2] <= FLYING_ABOVE_M  # a quadrotor overhead is no conflict
+        )
 
     def _intent(self, stamp_ns: int, estimate: Estimate, mode_before: Mode) -> list[Any]:
         """This vehicle's Intent for the others, at share_rate_hz and on a mode change."""
