@@ -267,6 +267,7 @@ class RunMonitor:
                 for b in self.scenario.map.obstacles
             ],
             "map": [self.scenario.map.width_m, self.scenario.map.height_m],
+            "obstacle_heights": [b.height_m for b in self.scenario.map.obstacles],
             "targets": {t.target_id: [t.x_m, t.y_m] for t in self.targets.values()},
             "vehicle_contacts": self.vehicle_contacts,
             "vehicles": {

@@ -45,7 +45,17 @@ def plot_trace(trace: dict[str, Any], out: Path) -> dict[int, float]:
     import matplotlib.pyplot as plt
     from matplotlib.patches import Rectangle
 
-    fig, (world, deviation) = plt.subplots(1, 2, figsize=(14, 6))
+    flying = [(vid, d["altitude"]) for vid, d in trace["vehicles"].items() if "altitude" in d]
+    if flying:  # quadrotors: a third panel, their true altitude over time
+        fig, (world, deviation, altitude) = plt.subplots(1, 3, figsize=(20, 6))
+        _plot_altitudes(altitude, flying, trace.get("obstacle_heights", []))
+    else:
+        fig, (world, deviation) = plt.subplots(1, 2, figsize=(14, 6))
+    for (xmin, ymin, *_), top in zip(
+        trace["obstacles"], trace.get("obstacle_heights", []), strict=False
+    ):
+        if top is not None:
+            world.annotate(f"{top:g} m", (xmin, ymin), textcoords="offset points", xytext=(3, 3))
     for xmin, ymin, xmax, ymax, known in trace["obstacles"]:
         world.add_patch(
             Rectangle(
@@ -112,6 +122,18 @@ def plot_trace(trace: dict[str, Any], out: Path) -> dict[int, float]:
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return worst
+
+
+def _plot_altitudes(axes: Any, flying: list[tuple[str, Any]], heights: list[Any]) -> None:
+    """True altitude (m) over sim time per quadrotor, with the buildings' heights dotted."""
+    for vid, samples in sorted(flying, key=lambda kv: int(kv[0])):
+        z = np.asarray(samples, dtype=float).reshape(-1, 2)
+        axes.plot(z[:, 0], z[:, 1], label=f"vehicle {vid}")
+    for top in sorted({h for h in heights if h is not None}):
+        axes.axhline(top, color="0.6", ls=":", lw=1)
+    axes.set(xlabel="sim time (s)", ylabel="true altitude (m)", title="altitude (buildings :)")
+    axes.grid(True, alpha=0.3)
+    axes.legend(fontsize=8)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

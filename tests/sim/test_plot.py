@@ -43,3 +43,22 @@ def test_a_run_is_drawn(tmp_path: Path) -> None:
     )
     assert result.returncode == 0 and (tmp_path / "plot.png").exists()
     assert "vehicle 1: max deviation" in result.stdout
+
+
+def test_a_3d_run_gets_an_altitude_panel(tmp_path: Path) -> None:
+    """One quadrotor of city3d to one target: the trace has its true altitude, which climbs
+    to the 2 m cruise (within the 5 cm hover requirement), and the figure is drawn."""
+    import msgspec
+
+    scenario, _ = load_scenario(ROOT / "sim" / "scenarios" / "city3d.toml")
+    scenario = msgspec.structs.replace(
+        scenario, vehicles=scenario.vehicles[:1], targets=scenario.targets[:1]
+    )
+    monitor = BatchRun(scenario).run()
+    trace = json.loads(json.dumps(monitor.trace()))
+    altitude = np.asarray(trace["vehicles"]["1"]["altitude"])
+    assert altitude[0, 1] == 0.0 and abs(altitude[-1, 1] - 2.0) < 0.05
+    assert trace["obstacle_heights"][0] == 1.0
+    worst = plot_trace(trace, tmp_path / "q.png")
+    assert set(worst) == {1}
+    assert (tmp_path / "q.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
