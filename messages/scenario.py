@@ -180,6 +180,14 @@ FaultKind = Literal[
     "link_drop",
     "agent_killed",
     "neighbour_link",
+    "rotor_thrust",
+    "rotor_dead",
+    "imu_accel_bias",
+    "imu_gyro_bias",
+    "gyro_noise",
+    "baro_drift",
+    "battery_sag",
+    "wind",
 ]
 FAULT_KINDS: tuple[str, ...] = typing.get_args(FaultKind)
 
@@ -197,6 +205,13 @@ class FaultSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields
     neighbour_link: what this vehicle hears from its neighbours (their Intent, for collision
     avoidance) arrives delay_s late and a drop_fraction of it is lost (the vehicle's radio:
     the sim tells the agent in Sensors, and the agent applies it to what it receives).
+    Quadrotors: rotor_thrust: `rotor` (1 front, 2 right, 3 rear, 4 left) gives `scale` (<= 1)
+    of its thrust and drag torque (the model's rotor_thrust_scale). rotor_dead: it gives none.
+    imu_accel_bias / imu_gyro_bias: a step of `vector` (m/s^2 / rad/s, body frame) on the
+    IMU's accelerometer / gyro. gyro_noise: extra gyro white noise std_radps per sample.
+    baro_drift: the barometer drifts by rate_per_s m/s from at_s. battery_sag: the pack's
+    internal resistance is `scale` times its nominal. wind: a steady wind `vector` (m/s,
+    world), acting through [quadrotor] linear_drag_coefficient_nspm (0 by default: no effect).
     """
 
     kind: FaultKind
@@ -211,6 +226,8 @@ class FaultSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields
     rate_per_s: NonNegativeFloat = 0.01
     delay_s: Annotated[float, msgspec.Meta(ge=0, le=10)] = 0.0
     drop_fraction: Annotated[float, msgspec.Meta(ge=0, le=1)] = 0.0
+    rotor: Annotated[int, msgspec.Meta(ge=1, le=4)] = 1
+    vector: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def active(self, now_s: float) -> bool:
         """True while the fault is in force (an instantaneous kidnap: only from at_s on)."""

@@ -36,12 +36,22 @@ from messages.sim import (
 from sim.config import SimConfig
 from sim.contacts import ContactEpisode, ContactTracker
 from sim.faults import FaultSchedule
-from sim.quad_vehicle import SimQuad, quadrotor_params
+from sim.quad_vehicle import NO_FAULTS, QuadFaults, SimQuad, quadrotor_params
 from sim.vehicles.diffdrive import DiffDriveParams, DiffDriveState, step
 from sim.world import World
 
 NS = 1_000_000_000
 GROUND_BODY_HALF_HEIGHT_M = 0.05  # a ground robot's body: a 10 cm tall cylinder on the floor
+QUAD_FAULT_KINDS = (
+    "rotor_thrust",
+    "rotor_dead",
+    "imu_accel_bias",
+    "imu_gyro_bias",
+    "gyro_noise",
+    "baro_drift",
+    "battery_sag",
+    "wind",
+)
 CAMERA_YAW_STD_RAD = 0.02  # the overhead camera's yaw noise on a quadrotor (quad_sensors default)
 
 
@@ -233,7 +243,7 @@ class SimNode:
     def _step_quad(self, quad: SimQuad, now_s: float) -> np.ndarray:
         """One tick of a quadrotor: the model and its IMU, obstacle contacts and crashes;
         returns its cylinder centre (IMU periods, 3) at the end of every period."""
-        result = quad.tick(self.time_ns, self.config.dt_s, self.rng)
+        result = quad.tick(self.time_ns, self.config.dt_s, self.rng, self.quad_faults(quad, now_s))
         self._imu[quad.vehicle_id] = result.imu
         if result.crash_speed_mps is not None:
             self.crashes.append(
@@ -418,8 +428,8 @@ class SimNode:
 
     def _quad_sensors(self, quad: SimQuad, key: str, now: int) -> Sensors:
         """A quadrotor's IMU samples of the tick that just ended, barometer and battery."""
-        dt_s = self.config.dt_s
-        voltage_v, remaining = quad.battery(dt_s, self.rng)
+        dt_s, faults = self.config.dt_s, self.quad_faults(quad, now / NS)
+        voltage_v, remaining = quad.battery(dt_s, self.rng, faults)
         return Sensors(
             header=self.stamper.header(key, now),
             tick=self.tick,
@@ -429,8 +439,30 @@ class SimNode:
             encoders_valid=False,
             battery_fraction=remaining,
             imu=self._imu.get(quad.vehicle_id, ()),
-            barometer_altitude_m=quad.barometer_m(dt_s, self.rng),
+            barometer_altitude_m=quad.barometer_m(dt_s, self.rng, faults),
             battery_voltage_v=voltage_v,
+        )
+
+    def quad_faults(self, quad: SimQuad, now_s: float) -> QuadFaults:
+        """The quadrotor faults in force on `quad` at now_s (sums of vectors, products of
+        scales, the smallest thrust scale per rotor)."""
+        vid = quad.vehicle_id
+        active = {kind: self.faults.active(vid, now_s, kind) for kind in QUAD_FAULT_KINDS}
+        if not any(active.values()):
+            return NO_FAULTS
+        scale = [1.0, 1.0, 1.0, 1.0]
+        for fault in active["rotor_thrust"]:
+            scale[fault.rotor - 1] = min(scale[fault.rotor - 1], min(fault.scale, 1.0))
+        for fault in active["rotor_dead"]:
+            scale[fault.rotor - 1] = 0.0
+        return QuadFaults(
+            thrust_scale=(scale[0], scale[1], scale[2], scale[3]),
+            wind_mps=_sum_vectors(active["wind"]),
+            accel_bias_mps2=_sum_vectors(active["imu_accel_bias"]),
+            gyro_bias_radps=_sum_vectors(active["imu_gyro_bias"]),
+            gyro_noise_radps=sum(f.std_radps for f in active["gyro_noise"]),
+            baro_offset_m=sum(f.rate_per_s * (now_s - f.at_s) for f in active["baro_drift"]),
+            resistance_scale=math.prod(f.scale for f in active["battery_sag"]),
         )
 
     def _quad_fixes(self, now_s: float) -> list[tuple[str, float, float, float, float]]:
@@ -511,6 +543,11 @@ def _rotor_command(speeds: tuple[float, ...]) -> np.ndarray:
     if len(speeds) != 4 or not all(math.isfinite(w) for w in speeds):
         return np.zeros(4)
     return np.array(speeds, dtype=float)
+
+
+def _sum_vectors(faults: list[FaultSpec]) -> tuple[float, float, float]:
+    total = np.sum([f.vector for f in faults], axis=0) if faults else np.zeros(3)
+    return (float(total[0]), float(total[1]), float(total[2]))
 
 
 def _wrap(angle_rad: float) -> float:

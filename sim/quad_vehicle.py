@@ -15,6 +15,7 @@ A touchdown faster than touchdown_speed_mps is a crash: recorded once, the vehic
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -48,6 +49,27 @@ def quadrotor_params(spec: QuadrotorSpec) -> QuadrotorParams:
 def imu_periods_per_tick(dt_s: float) -> int:
     """IMU samples per tick: the fewest that make the IMU rate >= IMU_MIN_RATE_HZ."""
     return max(1, math.ceil(dt_s * IMU_MIN_RATE_HZ - 1e-9))
+
+
+@dataclass(frozen=True)
+class QuadFaults:
+    """The faults in force on one quadrotor this tick (sim/node.py gathers them).
+
+    thrust_scale: per rotor, [0, 1]. wind_mps: world. accel_bias_mps2, gyro_bias_radps: IMU
+    steps (body). gyro_noise_radps: extra white noise per gyro sample. baro_offset_m: added to
+    the barometer. resistance_scale: on the pack's internal resistance.
+    """
+
+    thrust_scale: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    wind_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    accel_bias_mps2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gyro_bias_radps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gyro_noise_radps: float = 0.0
+    baro_offset_m: float = 0.0
+    resistance_scale: float = 1.0
+
+
+NO_FAULTS = QuadFaults()
 
 
 @dataclass
@@ -114,8 +136,7 @@ class SimQuad:
         now_ns: int,
         dt_s: float,
         rng: np.random.Generator,
-        thrust_scale: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0),
-        wind_mps: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        faults: QuadFaults = NO_FAULTS,
     ) -> TickResult:
         """Step the model over one tick, sampling the IMU every period."""
         periods = imu_periods_per_tick(dt_s)
@@ -131,8 +152,8 @@ class SimQuad:
                 self.params,
                 command,
                 h_s,
-                wind_mps=wind_mps,
-                rotor_thrust_scale=thrust_scale,
+                wind_mps=faults.wind_mps,
+                rotor_thrust_scale=faults.thrust_scale,
             )
             self.state, self.last = result.state, result
             self.distance_m += math.dist(before, self.state.position_m)
@@ -147,23 +168,48 @@ class SimQuad:
                 rng,
             )
             stamp = now_ns + round((index + 1) * h_s * NS)
-            samples.append(
-                ImuSample(
-                    stamp_ns=stamp, gyro_radps=reading.gyro_radps, accel_mps2=reading.accel_mps2
-                )
-            )
+            samples.append(_faulty(stamp, reading.gyro_radps, reading.accel_mps2, faults, rng))
             centres[index] = self.centre_m()
         self.power_w = self.last.rotor_power_w if self.last is not None else 0.0
         return TickResult(tuple(samples), centres, crash)
 
-    def barometer_m(self, dt_s: float, rng: np.random.Generator) -> float:
+    def barometer_m(
+        self, dt_s: float, rng: np.random.Generator, faults: QuadFaults = NO_FAULTS
+    ) -> float:
         reading, self.baro_drift_m = measure_barometer(
             self.baro_drift_m, self.baro_params, self.state.position_m[2], dt_s, rng
         )
-        return reading.altitude_m
+        return reading.altitude_m + faults.baro_offset_m
 
-    def battery(self, dt_s: float, rng: np.random.Generator) -> tuple[float, float]:
+    def battery(
+        self, dt_s: float, rng: np.random.Generator, faults: QuadFaults = NO_FAULTS
+    ) -> tuple[float, float]:
         """(terminal voltage V, remaining fraction) after drawing this tick's power."""
-        reading = measure_battery(self.battery_params, self.charge_used_mah, self.power_w, rng)
+        params = self.battery_params
+        if faults.resistance_scale != 1.0:
+            resistance = params.internal_resistance_ohm * faults.resistance_scale
+            params = dataclasses.replace(params, internal_resistance_ohm=resistance)
+        reading = measure_battery(params, self.charge_used_mah, self.power_w, rng)
         self.charge_used_mah = discharge_mah(self.charge_used_mah, reading.current_a, dt_s)
         return reading.voltage_v, reading.remaining_fraction
+
+
+def _faulty(
+    stamp_ns: int,
+    gyro_radps: tuple[float, float, float],
+    accel_mps2: tuple[float, float, float],
+    faults: QuadFaults,
+    rng: np.random.Generator,
+) -> ImuSample:
+    """An IMU sample with the IMU faults in force added (bias steps, extra gyro noise)."""
+    if faults is NO_FAULTS:
+        return ImuSample(stamp_ns=stamp_ns, gyro_radps=gyro_radps, accel_mps2=accel_mps2)
+    gyro = np.add(gyro_radps, faults.gyro_bias_radps)
+    if faults.gyro_noise_radps > 0.0:
+        gyro = gyro + rng.normal(0.0, faults.gyro_noise_radps, 3)
+    accel = np.add(accel_mps2, faults.accel_bias_mps2)
+    return ImuSample(
+        stamp_ns=stamp_ns,
+        gyro_radps=(float(gyro[0]), float(gyro[1]), float(gyro[2])),
+        accel_mps2=(float(accel[0]), float(accel[1]), float(accel[2])),
+    )
