@@ -36,28 +36,23 @@ from agent.pipeline.quad_estimate import QuadEstimation, own_quad_fixes
 from agent.planning.astar import PlanStatus
 from agent.planning.astar3d import WorldPath3D
 from agent.planning.flight_plan import FlightMapParams, FlightPlanner, flight_grid
+from agent.quad_reports import Flying, QuadOutbox, vec3
 from messages.central import BidRequest
 from messages.command import FollowRoute, GoTo, Hold, Land, Release
-from messages.header import Stamper
 from messages.keys import Keys
 from messages.scenario import Scenario, find_vehicle
 from messages.sim import Actuation, CameraFrame, Sensors
 from messages.vehicle import (
     Bid,
     BidCost,
-    Health,
-    HealthLevel,
     Intent,
     Mode,
-    PathPlan,
-    VehicleState,
 )
 
 LANDED_BELOW_M = 0.05  # estimated height under which a descending vehicle is down
 YAW_RATE_RADPS = 0.8  # how fast the yaw setpoint turns toward the direction of travel
 TURN_YAW_ABOVE_MPS = 0.3  # horizontal feed-forward speed above which the yaw follows it
 CRITICAL_BATTERY = 0.1  # remaining fraction under which the vehicle lands (paper V)
-HEALTH_PERIOD_NS = NS
 # The carrot feeds velocity forward, not acceleration: while it speeds up or slows down the
 # velocity loop lags and its integrator winds up, then pulls the hover off by 10-20 cm for a
 # couple of seconds after arrival (the cascade's default 1.0). Horizontal steady forces (an
@@ -128,7 +123,9 @@ class QuadAgentNode:
         self.cascade = QuadCascade(cascade_params(scenario))
         self.mission = Mission()
         self.central = CentralWatch(config.central_timeout_s)
-        self.stamper = Stamper(f"agent/{vehicle_id}")
+        self.outbox = QuadOutbox(
+            vehicle_id, keys, config.state_rate_hz, config.avoidance.share_rate_hz
+        )
         settings = config.avoidance
         drca = dataclasses.replace(
             settings.drca, max_speed_mps=flight.max_speed_mps, max_lateral_offset_m=0.8
@@ -149,11 +146,8 @@ class QuadAgentNode:
         self.conflicts: tuple[int, ...] = ()
         self.stuck = False
         self.battery_fraction = 1.0
-        self.last_state_ns = self.last_health_ns = self.last_intent_ns = -(10**18)
-        self.new_path = False
         self.distance_m = 0.0
         self.ticks = 0
-        self.last_rotors: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
     # what the batch run and tests read
     @property
@@ -189,9 +183,15 @@ class QuadAgentNode:
                     out.append(self._bid(message))
         if reading is not None:
             actuation = self._tick(reading)
-            out += self._intent(reading.header.stamp_ns, mode_before)
+            changed = self.mission.mode != mode_before
+            out += self.outbox.intent(reading.header.stamp_ns, changed, self._flying())
             out.append(actuation)
-        return out + self._reports(mode_before, visited_before)
+        changed = self.mission.mode != mode_before or len(self.mission.visited) != visited_before
+        low = self.battery_fraction < CRITICAL_BATTERY
+        stamp = self.estimation.last_stamp_ns
+        return out + self.outbox.reports(
+            stamp, changed, self.mission, self._flying(), self.path_m, low
+        )
 
     def _now_s(self) -> float:
         return (self.estimation.last_stamp_ns or 0) / NS
@@ -214,16 +214,7 @@ class QuadAgentNode:
         rotors = self._control(dt_s)
         if reading.battery_fraction < CRITICAL_BATTERY:
             self._carry_out(self.mission.on(Event.CRITICAL_FAULT))
-        self.last_rotors = rotors
-        key = self.keys.actuation(self.vehicle_id)
-        return key, Actuation(
-            header=self.stamper.header(key, reading.header.stamp_ns),
-            tick=reading.tick,
-            vehicle_id=self.vehicle_id,
-            duty_left=0.0,
-            duty_right=0.0,
-            rotor_speeds_radps=rotors,
-        )
+        return self.outbox.actuation(reading.header.stamp_ns, reading.tick, rotors)
 
     def _control(self, dt_s: float) -> tuple[float, float, float, float]:
         """The cascade on the estimate toward this tick's setpoint; motors off on the ground."""
@@ -257,9 +248,9 @@ class QuadAgentNode:
                 feed = self.avoid_velocity
                 target = here + feed * 0.2
             self._turn_yaw(feed, dt_s)
-            return PositionSetpoint(_vec(target), _vec(feed), self.yaw_sp)
+            return PositionSetpoint(vec3(target), vec3(feed), self.yaw_sp)
         if self.hold_m is None:
-            self.hold_m = _vec(here)
+            self.hold_m = vec3(here)
         if self.mission.mode is Mode.LANDED:
             x, y, z = self.hold_m
             speed = self.config.flight.land_speed_mps
@@ -342,7 +333,7 @@ class QuadAgentNode:
                 self._follow(self.planner.leg(self._position(), goal))
             case Effect.FOLLOW if path is not None:
                 self.tracker = Carrot3D(self.carrot_params, path.points_xyz)
-                self.path_m, self.new_path, self.airborne = path.points_xyz, True, True
+                self.path_m, self.outbox.new_path, self.airborne = path.points_xyz, True, True
                 self.hold_m, self.avoid_velocity, self.last_feed = None, None, None
             case Effect.STOP | Effect.DROP_TASK:
                 if self.tracker is not None and self.last_carrot is not None:
@@ -380,147 +371,29 @@ class QuadAgentNode:
                         min_travel_s=path.length_m / speed if ok else -1.0,
                     )
                 )
-        key = self.keys.bid(self.vehicle_id)
-        return key, Bid(
-            header=self.stamper.header(key, self.estimation.last_stamp_ns or 0),
-            vehicle_id=self.vehicle_id,
-            round_id=request.round_id,
-            available=mode in FREE_MODES,
-            costs=tuple(costs),
-        )
+        stamp_ns = self.estimation.last_stamp_ns or 0
+        return self.outbox.bid(stamp_ns, request.round_id, mode in FREE_MODES, tuple(costs))
 
     def stop_actuation(self) -> Actuation:
         """Motors off, for the failsafe when the vehicle link goes silent (tick -1)."""
         self.cascade.reset()
-        key = self.keys.actuation(self.vehicle_id)
-        return Actuation(
-            header=self.stamper.header(key, self.estimation.last_stamp_ns or 0),
-            tick=-1,
-            vehicle_id=self.vehicle_id,
-            duty_left=0.0,
-            duty_right=0.0,
-            rotor_speeds_radps=(0.0, 0.0, 0.0, 0.0),
-        )
+        stamp_ns = self.estimation.last_stamp_ns or 0
+        return self.outbox.actuation(stamp_ns, -1, (0.0, 0.0, 0.0, 0.0))[1]
 
     def warm_up(self) -> None:
         """Compile the voxel search now, so that the first bid does not stall a tick."""
         self.planner.leg(self.start_m, (self.start_m[0], self.start_m[1], self.map_params.cruise_m))
 
     # -- reports ---------------------------------------------------------------------------
-    def _intent(self, stamp_ns: int, mode_before: Mode) -> list[tuple[str, Any]]:
-        period = int(NS / self.config.avoidance.share_rate_hz)
-        changed = self.mission.mode != mode_before
-        if not changed and stamp_ns - self.last_intent_ns < period:
-            return []
-        self.last_intent_ns = stamp_ns
-        here = self._position()
-        velocity = self.estimate.velocity_mps if self.estimate is not None else np.zeros(3)
-        guidance = self.last_carrot if self.mission.mode is Mode.GOING else None
-        moving = guidance is not None
-        carrot = guidance.carrot_m if guidance is not None else here
-        key = self.keys.intent(self.vehicle_id)
-        return [
-            (
-                key,
-                Intent(
-                    header=self.stamper.header(key, stamp_ns),
-                    vehicle_id=self.vehicle_id,
-                    position_m=here,
-                    velocity_mps=_vec(velocity),
-                    carrot_m=carrot,
-                    priority=self.priority,
-                    body_radius_m=self.body_radius_m,
-                    stuck=self.stuck,
-                    parked=not moving,
-                    remaining_m=self.last_carrot.remaining_m
-                    if moving and self.last_carrot
-                    else 0.0,
-                ),
-            )
-        ]
-
-    def _reports(self, mode_before: Mode, visited_before: int) -> list[tuple[str, Any]]:
-        """Health at 1 Hz, a new path, the state on a change or at state_rate_hz."""
-        out: list[tuple[str, Any]] = []
-        stamp, vid = self.estimation.last_stamp_ns, self.vehicle_id
-        if stamp is None:
-            return out
-        if stamp - self.last_health_ns >= HEALTH_PERIOD_NS:
-            self.last_health_ns = stamp
-            key = self.keys.health(vid)
-            low = self.battery_fraction < CRITICAL_BATTERY
-            out.append(
-                (
-                    key,
-                    Health(
-                        header=self.stamper.header(key, stamp),
-                        vehicle_id=vid,
-                        level=HealthLevel.CRITICAL if low else HealthLevel.OK,
-                        fault_codes=("battery_low",) if low else (),
-                    ),
-                )
-            )
-        if self.new_path:
-            self.new_path = False
-            key = self.keys.path(vid)
-            points = tuple((float(p[0]), float(p[1])) for p in self.path_m)
-            out.append(
-                (
-                    key,
-                    PathPlan(
-                        header=self.stamper.header(key, stamp),
-                        vehicle_id=vid,
-                        task_id=self.mission.task_id,
-                        points_xy=points,
-                    ),
-                )
-            )
-        period = int(NS / self.config.state_rate_hz)
-        if (
-            self.mission.mode != mode_before
-            or len(self.mission.visited) != visited_before
-            or stamp - self.last_state_ns >= period
-        ):
-            self.last_state_ns = stamp
-            key = self.keys.state(vid)
-            out.append((key, self._state(self.stamper.header(key, stamp))))
-        return out
-
-    def _state(self, header: Any) -> VehicleState:
-        x, y, z = self._position()
-        estimate = self.estimate
-        yaw = estimate.attitude_rad[2] if estimate is not None else 0.0
-        speed = float(np.linalg.norm(estimate.velocity_mps)) if estimate is not None else 0.0
-        std = (
-            float(math.sqrt(max(np.linalg.eigvalsh(estimate.position_covariance_m2))))
-            if estimate is not None
-            else 0.0
-        )
-        going = self.mission.mode is Mode.GOING and self.last_carrot is not None
-        carrot = self.last_carrot.carrot_m if going and self.last_carrot else (x, y, z)
-        return VehicleState(
-            header=header,
-            vehicle_id=self.vehicle_id,
-            x_m=x,
-            y_m=y,
-            yaw_rad=yaw,
-            speed_mps=speed,
-            turn_rate_radps=0.0,
-            position_std_m=std,
-            carrot_x_m=carrot[0],
-            carrot_y_m=carrot[1],
-            mode=self.mission.mode,
-            task_id=self.mission.task_id,
-            path_remaining_m=self.last_carrot.remaining_m if going and self.last_carrot else 0.0,
-            distance_travelled_m=self.distance_m,
-            visited_ids=tuple(self.mission.visited),
-            last_command_id=self.mission.last_command_id,
+    def _flying(self) -> Flying:
+        going = self.mission.mode is Mode.GOING and self.tracker is not None
+        return Flying(
+            position_m=self._position(),
+            estimate=self.estimate,
+            guidance=self.last_carrot if going else None,
+            priority=self.priority,
+            body_radius_m=self.body_radius_m,
             stuck=self.stuck,
-            avoiding=self.conflicts,
-            z_m=z,
-            carrot_z_m=carrot[2],
+            conflicts=self.conflicts,
+            distance_m=self.distance_m,
         )
-
-
-def _vec(v: Any) -> tuple[float, float, float]:
-    return (float(v[0]), float(v[1]), float(v[2]))
