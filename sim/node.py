@@ -36,22 +36,19 @@ from messages.sim import (
 from sim.config import SimConfig
 from sim.contacts import ContactEpisode, ContactTracker
 from sim.faults import FaultSchedule
-from sim.quad_vehicle import NO_FAULTS, QuadFaults, SimQuad, quadrotor_params
+from sim.quad_vehicle import (
+    QuadFaults,
+    SimQuad,
+    faults_in_force,
+    quadrotor_params,
+    rotor_command,
+    true_pose,
+)
 from sim.vehicles.diffdrive import DiffDriveParams, DiffDriveState, step
 from sim.world import World
 
 NS = 1_000_000_000
 GROUND_BODY_HALF_HEIGHT_M = 0.05  # a ground robot's body: a 10 cm tall cylinder on the floor
-QUAD_FAULT_KINDS = (
-    "rotor_thrust",
-    "rotor_dead",
-    "imu_accel_bias",
-    "imu_gyro_bias",
-    "gyro_noise",
-    "baro_drift",
-    "battery_sag",
-    "wind",
-)
 CAMERA_YAW_STD_RAD = 0.02  # the overhead camera's yaw noise on a quadrotor (quad_sensors default)
 
 
@@ -175,7 +172,7 @@ class SimNode:
         for vehicle_id, actuation in actuations.items():
             quad = self.quads.get(vehicle_id)
             if quad is not None and not self.link_dropped(vehicle_id):
-                quad.command_radps = _rotor_command(actuation.rotor_speeds_radps)
+                quad.command_radps = rotor_command(actuation.rotor_speeds_radps)
                 quad.last_actuation_s = now_s
             vehicle = self.vehicles.get(vehicle_id)
             if vehicle is not None and not self.link_dropped(vehicle_id):
@@ -377,7 +374,7 @@ class SimNode:
                 )
                 for v in self.vehicles.values()
             )
-            + tuple(_true_pose(q) for q in self.quads.values()),
+            + tuple(true_pose(q) for q in self.quads.values()),
             targets=tuple(
                 TrueTarget(
                     target_id=t.id, x_m=t.x_m, y_m=t.y_m, appeared=self.time_s >= t.appear_at_s
@@ -444,26 +441,8 @@ class SimNode:
         )
 
     def quad_faults(self, quad: SimQuad, now_s: float) -> QuadFaults:
-        """The quadrotor faults in force on `quad` at now_s (sums of vectors, products of
-        scales, the smallest thrust scale per rotor)."""
-        vid = quad.vehicle_id
-        active = {kind: self.faults.active(vid, now_s, kind) for kind in QUAD_FAULT_KINDS}
-        if not any(active.values()):
-            return NO_FAULTS
-        scale = [1.0, 1.0, 1.0, 1.0]
-        for fault in active["rotor_thrust"]:
-            scale[fault.rotor - 1] = min(scale[fault.rotor - 1], min(fault.scale, 1.0))
-        for fault in active["rotor_dead"]:
-            scale[fault.rotor - 1] = 0.0
-        return QuadFaults(
-            thrust_scale=(scale[0], scale[1], scale[2], scale[3]),
-            wind_mps=_sum_vectors(active["wind"]),
-            accel_bias_mps2=_sum_vectors(active["imu_accel_bias"]),
-            gyro_bias_radps=_sum_vectors(active["imu_gyro_bias"]),
-            gyro_noise_radps=sum(f.std_radps for f in active["gyro_noise"]),
-            baro_offset_m=sum(f.rate_per_s * (now_s - f.at_s) for f in active["baro_drift"]),
-            resistance_scale=math.prod(f.scale for f in active["battery_sag"]),
-        )
+        """The quadrotor faults in force on `quad` at now_s."""
+        return faults_in_force(self.faults, quad.vehicle_id, now_s)
 
     def _quad_fixes(self, now_s: float) -> list[tuple[str, float, float, float, float]]:
         """(id, x, y, z, yaw) of every quadrotor the camera can see (camera faults applied)."""
@@ -538,34 +517,8 @@ def _at(fraction: float, count: int) -> int:
     return min(count - 1, max(0, math.ceil(fraction * count - 1e-9) - 1))
 
 
-def _rotor_command(speeds: tuple[float, ...]) -> np.ndarray:
-    """A quadrotor's rotor command from an Actuation: four finite speeds, else motors off."""
-    if len(speeds) != 4 or not all(math.isfinite(w) for w in speeds):
-        return np.zeros(4)
-    return np.array(speeds, dtype=float)
-
-
-def _sum_vectors(faults: list[FaultSpec]) -> tuple[float, float, float]:
-    total = np.sum([f.vector for f in faults], axis=0) if faults else np.zeros(3)
-    return (float(total[0]), float(total[1]), float(total[2]))
-
-
 def _wrap(angle_rad: float) -> float:
     return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def _true_pose(quad: SimQuad) -> TruePose:
-    (x_m, y_m, z_m), (roll, pitch, yaw) = quad.state.position_m, quad.state.attitude_rad
-    return TruePose(
-        vehicle_id=quad.vehicle_id,
-        x_m=x_m,
-        y_m=y_m,
-        yaw_rad=yaw,
-        z_m=z_m,
-        roll_rad=roll,
-        pitch_rad=pitch,
-        crashed=quad.crashed,
-    )
 
 
 def _clip(duty: float) -> float:

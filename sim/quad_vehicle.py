@@ -22,8 +22,9 @@ from dataclasses import dataclass, field
 import msgspec
 import numpy as np
 
-from messages.scenario import QuadrotorSpec, VehicleSpec
-from messages.sim import ImuSample
+from messages.scenario import FaultSpec, QuadrotorSpec, VehicleSpec
+from messages.sim import ImuSample, TruePose
+from sim.faults import FaultSchedule
 from sim.vehicles.quad_sensors import (
     BarometerParams,
     BatteryParams,
@@ -70,6 +71,38 @@ class QuadFaults:
 
 
 NO_FAULTS = QuadFaults()
+QUAD_FAULT_KINDS = (
+    "rotor_thrust",
+    "rotor_dead",
+    "imu_accel_bias",
+    "imu_gyro_bias",
+    "gyro_noise",
+    "baro_drift",
+    "battery_sag",
+    "wind",
+)
+
+
+def faults_in_force(schedule: FaultSchedule, vid: int, now_s: float) -> QuadFaults:
+    """The quadrotor faults in force on vehicle `vid` at now_s (sums of vectors, products of
+    scales, the smallest thrust scale per rotor)."""
+    active = {kind: schedule.active(vid, now_s, kind) for kind in QUAD_FAULT_KINDS}
+    if not any(active.values()):
+        return NO_FAULTS
+    scale = [1.0, 1.0, 1.0, 1.0]
+    for fault in active["rotor_thrust"]:
+        scale[fault.rotor - 1] = min(scale[fault.rotor - 1], min(fault.scale, 1.0))
+    for fault in active["rotor_dead"]:
+        scale[fault.rotor - 1] = 0.0
+    return QuadFaults(
+        thrust_scale=(scale[0], scale[1], scale[2], scale[3]),
+        wind_mps=_sum_vectors(active["wind"]),
+        accel_bias_mps2=_sum_vectors(active["imu_accel_bias"]),
+        gyro_bias_radps=_sum_vectors(active["imu_gyro_bias"]),
+        gyro_noise_radps=sum(f.std_radps for f in active["gyro_noise"]),
+        baro_offset_m=sum(f.rate_per_s * (now_s - f.at_s) for f in active["baro_drift"]),
+        resistance_scale=math.prod(f.scale for f in active["battery_sag"]),
+    )
 
 
 @dataclass
@@ -212,4 +245,30 @@ def _faulty(
         stamp_ns=stamp_ns,
         gyro_radps=(float(gyro[0]), float(gyro[1]), float(gyro[2])),
         accel_mps2=(float(accel[0]), float(accel[1]), float(accel[2])),
+    )
+
+
+def rotor_command(speeds: tuple[float, ...]) -> np.ndarray:
+    """A quadrotor's rotor command from an Actuation: four finite speeds, else motors off."""
+    if len(speeds) != 4 or not all(math.isfinite(w) for w in speeds):
+        return np.zeros(4)
+    return np.array(speeds, dtype=float)
+
+
+def _sum_vectors(faults: list[FaultSpec]) -> tuple[float, float, float]:
+    total = np.sum([f.vector for f in faults], axis=0) if faults else np.zeros(3)
+    return (float(total[0]), float(total[1]), float(total[2]))
+
+
+def true_pose(quad: SimQuad) -> TruePose:
+    (x_m, y_m, z_m), (roll, pitch, yaw) = quad.state.position_m, quad.state.attitude_rad
+    return TruePose(
+        vehicle_id=quad.vehicle_id,
+        x_m=x_m,
+        y_m=y_m,
+        yaw_rad=yaw,
+        z_m=z_m,
+        roll_rad=roll,
+        pitch_rad=pitch,
+        crashed=quad.crashed,
     )
