@@ -145,12 +145,12 @@ def _check_settings(
 def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     defer_filterpy_stats()  # scipy.stats only if a filter's likelihood is ever read
     from agent.config import agent_config  # after NUMBA_CACHE_DIR is set (_merge)
-    from agent.node import AgentNode
+    from agent.factory import make_agent
 
     scenario, text, source = obtain_scenario(session, keys, args.scenario, args.connect_timeout_s)
     config = agent_config(scenario, text, source)
     check_scenario(scenario, text, source, config.inflation_margin_m)  # impossible: exit 2
-    node = AgentNode(args.vehicle_id, scenario, config, keys)
+    node = make_agent(args.vehicle_id, scenario, config, keys)
     shell = Shell(session, keys, "agent", args.vehicle_id)
     install_stop_signals(shell.stop)
     link = SimLink(shell, args.vehicle_id)

@@ -26,10 +26,15 @@ class ScenarioError(ValueError):
     """A scenario that cannot be used: the message names the file, the field and the line."""
 
 
-class Box(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+class Box(
+    msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True, omit_defaults=True
+):
     """An axis-aligned rectangular obstacle in the world frame (m).
 
     known: False for an obstacle absent from the vehicles' maps, seen only by their range sensors.
+    height_m: the box stands on the ground up to this height (m, world z); None: infinitely
+        tall (a wall, for ground robots and quadrotors alike). Boxes with heights make a 2.5D
+        city of buildings that a quadrotor may fly over.
     """
 
     xmin_m: float
@@ -37,10 +42,16 @@ class Box(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True)
     xmax_m: float
     ymax_m: float
     known: bool = True
+    height_m: PositiveFloat | None = None
 
     def __post_init__(self) -> None:
         if self.xmax_m <= self.xmin_m or self.ymax_m <= self.ymin_m:
             raise ValueError("a box needs xmax_m > xmin_m and ymax_m > ymin_m")
+
+    @property
+    def top_m(self) -> float:
+        """The box's top (m, world z): its height, or infinity for a wall."""
+        return math.inf if self.height_m is None else self.height_m
 
 
 class MapSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
@@ -62,10 +73,51 @@ class VehicleParams(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fi
     body_radius_m: PositiveFloat = 0.09
 
 
+class QuadrotorSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """`[quadrotor]`: the quadrotors' physical parameters (sim/vehicles/quadrotor.py
+    QuadrotorParams, the same names, units and defaults: Bouabdallah's 0.53 kg OS4), shared by
+    the sim and the agents. The model's own checks (e.g. body radius > arm) apply on top."""
+
+    mass_kg: PositiveFloat = 0.53
+    arm_length_m: PositiveFloat = 0.232
+    ixx_kgm2: PositiveFloat = 6.228e-3
+    iyy_kgm2: PositiveFloat = 6.228e-3
+    izz_kgm2: PositiveFloat = 1.121e-2
+    thrust_coefficient_ns2: PositiveFloat = 3.13e-5
+    drag_coefficient_nms2: PositiveFloat = 7.5e-7
+    rotor_inertia_kgm2: NonNegativeFloat = 6e-5
+    min_rotor_speed_radps: NonNegativeFloat = 0.0
+    max_rotor_speed_radps: PositiveFloat = 300.0
+    motor_time_constant_s: Annotated[float, msgspec.Meta(gt=0, le=1)] = 0.03
+    touchdown_speed_mps: PositiveFloat = 0.5
+    body_radius_m: PositiveFloat = 0.35
+    body_height_m: PositiveFloat = 0.15
+    linear_drag_coefficient_nspm: NonNegativeFloat = 0.0
+    gravity_mps2: PositiveFloat = 9.81
+
+    def __post_init__(self) -> None:
+        if self.min_rotor_speed_radps >= self.max_rotor_speed_radps:
+            raise ValueError("min_rotor_speed_radps must be below max_rotor_speed_radps")
+        if self.body_radius_m <= self.arm_length_m:
+            raise ValueError("body_radius_m must exceed arm_length_m (the rotor span)")
+        if 4 * self.thrust_coefficient_ns2 * self.max_rotor_speed_radps**2 <= (
+            self.mass_kg * self.gravity_mps2
+        ):
+            raise ValueError("the rotors at max_rotor_speed_radps cannot lift mass_kg")
+
+
+VehicleKind = Literal["ground", "quadrotor"]
+
+
 class VehicleSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
     """One vehicle: its id (>= 1), start pose in the world frame, and priority (higher arrives
-    first at a staggered rendezvous; ties by id); max_route_m: the longest route its battery
-    allows (m, the way home included for closed tours; central plans within it)."""
+    first at a staggered rendezvous; ties by id).
+
+    max_route_m: the longest route its battery allows (m, the way home included for closed
+        tours; central plans within it); inf: no limit.
+    kind: "ground" (a differential-drive robot, `[vehicle]`) or "quadrotor" (`[quadrotor]`).
+    z_m: start height of the body's bottom (m, world z); 0: on the ground. Ground robots: 0.
+    """
 
     id: Annotated[int, msgspec.Meta(ge=1, le=9999)]
     x_m: float
@@ -73,9 +125,17 @@ class VehicleSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fiel
     yaw_rad: float = 0.0
     priority: int = 0
     max_route_m: PositiveFloat = math.inf  # range on its battery (m); inf: no limit
+    kind: VehicleKind = "ground"
+    z_m: NonNegativeFloat = 0.0
+
+    def __post_init__(self) -> None:
+        if self.kind == "ground" and self.z_m != 0.0:
+            raise ValueError("a ground robot starts on the ground: z_m must be 0")
 
 
-class TargetSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+class TargetSpec(
+    msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True, omit_defaults=True
+):
     """A fixed target that appears at appear_at_s (sim time) at (x_m, y_m).
 
     units: how many units must meet there (a rendezvous, paper Fig. 3, when > 1): the closest
@@ -85,6 +145,8 @@ class TargetSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_field
     for_vehicles: the vehicles this target is for (empty: any). Central sends it to them,
         whatever the coordination mode, once they are free; several make a rendezvous of all
         of them (units is then their number).
+    z_m: the height (m, world z) at which a quadrotor hovers there; None: its cruise
+        altitude (`[agent.flight] cruise_altitude_m`). Ground robots ignore it.
     """
 
     id: Annotated[str, msgspec.Meta(pattern=r"^[A-Za-z0-9_.-]{1,32}$")]
@@ -94,6 +156,7 @@ class TargetSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_field
     units: Annotated[int, msgspec.Meta(ge=1, le=64)] = 1
     stagger_s: NonNegativeFloat = 0.0
     for_vehicles: tuple[Annotated[int, msgspec.Meta(ge=1, le=9999)], ...] = ()
+    z_m: PositiveFloat | None = None
 
     def __post_init__(self) -> None:
         named = len(self.for_vehicles)
@@ -120,6 +183,14 @@ FaultKind = Literal[
     "link_drop",
     "agent_killed",
     "neighbour_link",
+    "rotor_thrust",
+    "rotor_dead",
+    "imu_accel_bias",
+    "imu_gyro_bias",
+    "gyro_noise",
+    "baro_drift",
+    "battery_sag",
+    "wind",
 ]
 FAULT_KINDS: tuple[str, ...] = typing.get_args(FaultKind)
 
@@ -137,6 +208,13 @@ class FaultSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields
     neighbour_link: what this vehicle hears from its neighbours (their Intent, for collision
     avoidance) arrives delay_s late and a drop_fraction of it is lost (the vehicle's radio:
     the sim tells the agent in Sensors, and the agent applies it to what it receives).
+    Quadrotors: rotor_thrust: `rotor` (1 front, 2 right, 3 rear, 4 left) gives `scale` (<= 1)
+    of its thrust and drag torque (the model's rotor_thrust_scale). rotor_dead: it gives none.
+    imu_accel_bias / imu_gyro_bias: a step of `vector` (m/s^2 / rad/s, body frame) on the
+    IMU's accelerometer / gyro. gyro_noise: extra gyro white noise std_radps per sample.
+    baro_drift: the barometer drifts by rate_per_s m/s from at_s. battery_sag: the pack's
+    internal resistance is `scale` times its nominal. wind: a steady wind `vector` (m/s,
+    world), acting through [quadrotor] linear_drag_coefficient_nspm (0 by default: no effect).
     """
 
     kind: FaultKind
@@ -151,6 +229,8 @@ class FaultSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields
     rate_per_s: NonNegativeFloat = 0.01
     delay_s: Annotated[float, msgspec.Meta(ge=0, le=10)] = 0.0
     drop_fraction: Annotated[float, msgspec.Meta(ge=0, le=1)] = 0.0
+    rotor: Annotated[int, msgspec.Meta(ge=1, le=4)] = 1
+    vector: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def active(self, now_s: float) -> bool:
         """True while the fault is in force (an instantaneous kidnap: only from at_s on)."""
@@ -178,6 +258,7 @@ class Scenario(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=
     sim: dict[str, Any] = {}
     agent: dict[str, Any] = {}
     central: dict[str, Any] = {}
+    quadrotor: QuadrotorSpec = QuadrotorSpec()
 
     def __post_init__(self) -> None:
         ids = [v.id for v in self.vehicles]
@@ -198,6 +279,11 @@ class Scenario(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=
                     f"target {target.id}: for_vehicles names vehicles {unknown}, which the "
                     "scenario does not have"
                 )
+
+
+def has_quadrotors(scenario: Scenario) -> bool:
+    """True when any vehicle of the scenario is a quadrotor."""
+    return any(v.kind == "quadrotor" for v in scenario.vehicles)
 
 
 def find_vehicle(scenario: Scenario, vehicle_id: int) -> VehicleSpec:
