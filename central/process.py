@@ -21,6 +21,7 @@ from central.costs import PlannerCosts
 from central.node import CentralNode
 from messages.central import AddTarget, SetMode
 from messages.keys import Keys, id_from_key
+from messages.scenario import Scenario
 from messages.sim import CameraFrame
 from messages.transport import (
     Shell,
@@ -34,6 +35,17 @@ from messages.vehicle import Bid, Health, VehicleState
 
 _LOG = logging.getLogger("zenswarm.central")
 TICK_S = 0.05  # how often deadlines and retries are checked when nothing arrives
+
+
+def vehicle_ranges_m(scenario: Scenario, cruise_speed_mps: float) -> dict[int, float]:
+    """Each vehicle's range (m) for central's routes: its `max_route_m`, and for a quadrotor
+    at most what its battery gives at the cruise speed (issue 14)."""
+    battery_m = scenario.quadrotor.battery_range_m(cruise_speed_mps)
+    ranges = {
+        v.id: min(v.max_route_m, battery_m) if v.kind == "quadrotor" else v.max_route_m
+        for v in scenario.vehicles
+    }
+    return {v: r for v, r in ranges.items() if math.isfinite(r)}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -63,7 +75,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
         scenario.targets,
         {v.id: v.priority for v in scenario.vehicles},
         costs.between,
-        ranges_m={v.id: v.max_route_m for v in scenario.vehicles if math.isfinite(v.max_route_m)},
+        ranges_m=vehicle_ranges_m(scenario, agent_config(scenario).flight.max_speed_mps),
         slot_spacing_m=slot_spacing_m(scenario.vehicle.body_radius_m),
         is_free=costs.is_free,
         approach=costs.approach_point,

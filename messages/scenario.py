@@ -73,6 +73,32 @@ class VehicleParams(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fi
     body_radius_m: PositiveFloat = 0.09
 
 
+class QuadBatterySpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """`[quadrotor.battery]`: the LiPo pack of sim/vehicles/quad_sensors.py BatteryParams (a
+    voltage source behind an internal resistance), and the reserve a route must leave in it.
+
+    reserve_fraction: the part of the capacity no route may use (landing, margins)."""
+
+    cells: Annotated[int, msgspec.Meta(ge=1, le=14)] = 3
+    capacity_mah: PositiveFloat = 2200.0
+    full_cell_voltage_v: PositiveFloat = 4.2
+    empty_cell_voltage_v: PositiveFloat = 3.5
+    internal_resistance_ohm: NonNegativeFloat = 0.03
+    propulsion_efficiency: Annotated[float, msgspec.Meta(gt=0, le=1)] = 0.5
+    avionics_power_w: NonNegativeFloat = 5.0
+    reserve_fraction: Annotated[float, msgspec.Meta(ge=0, lt=1)] = 0.2
+
+    def __post_init__(self) -> None:
+        if self.full_cell_voltage_v <= self.empty_cell_voltage_v:
+            raise ValueError("full_cell_voltage_v must exceed empty_cell_voltage_v")
+
+    def usable_energy_j(self) -> float:
+        """Energy (J) the routes may use: the mean open-circuit voltage (linear in the charge
+        used, as in the sim's model) times the charge above the reserve."""
+        mean_v = self.cells * 0.5 * (self.full_cell_voltage_v + self.empty_cell_voltage_v)
+        return mean_v * self.capacity_mah * 3.6 * (1.0 - self.reserve_fraction)
+
+
 class QuadrotorSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
     """`[quadrotor]`: the quadrotors' physical parameters (sim/vehicles/quadrotor.py
     QuadrotorParams, the same names, units and defaults: Bouabdallah's 0.53 kg OS4), shared by
@@ -94,6 +120,22 @@ class QuadrotorSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fi
     body_height_m: PositiveFloat = 0.15
     linear_drag_coefficient_nspm: NonNegativeFloat = 0.0
     gravity_mps2: PositiveFloat = 9.81
+    battery: QuadBatterySpec = QuadBatterySpec()
+
+    def hover_power_w(self) -> float:
+        """Electrical power (W) in hover: each rotor at W_h = sqrt(m g / (4 b)) takes the
+        shaft power d W_h^3 (its drag torque times its speed), over the propulsion efficiency,
+        plus the avionics. With the model's aerodynamic drag off, flight at constant speed
+        needs the same thrust, so this is the cruise power too."""
+        weight_n = self.mass_kg * self.gravity_mps2
+        hover_radps = math.sqrt(weight_n / (4 * self.thrust_coefficient_ns2))
+        shaft_w = 4 * self.drag_coefficient_nms2 * hover_radps**3
+        return shaft_w / self.battery.propulsion_efficiency + self.battery.avionics_power_w
+
+    def battery_range_m(self, cruise_speed_mps: float) -> float:
+        """How far (m) a full pack carries the vehicle at cruise_speed_mps, the reserve kept:
+        usable energy / cruise power x speed (issue 14: a quadrotor's range from its battery)."""
+        return self.battery.usable_energy_j() / self.hover_power_w() * cruise_speed_mps
 
     def __post_init__(self) -> None:
         if self.min_rotor_speed_radps >= self.max_rotor_speed_radps:

@@ -39,6 +39,7 @@ from sim.faults import FaultSchedule
 from sim.quad_vehicle import (
     QuadFaults,
     SimQuad,
+    battery_params,
     faults_in_force,
     quadrotor_params,
     rotor_command,
@@ -112,7 +113,9 @@ class SimNode:
         quad_params = quadrotor_params(self.scenario.quadrotor)
         for spec in self.scenario.vehicles:
             if spec.kind == "quadrotor":
-                self.quads[spec.id] = SimQuad.create(spec, quad_params, self.config.dt_s, self.rng)
+                quad = SimQuad.create(spec, quad_params, self.config.dt_s, self.rng)
+                quad.battery_params = battery_params(self.scenario.quadrotor)
+                self.quads[spec.id] = quad
                 continue
             self.vehicles[spec.id] = SimVehicle(
                 vehicle_id=spec.id,

@@ -44,7 +44,16 @@ IMU_MIN_RATE_HZ = 200.0
 
 def quadrotor_params(spec: QuadrotorSpec) -> QuadrotorParams:
     """The model's parameters from the scenario's `[quadrotor]` section (same field names)."""
-    return QuadrotorParams(**msgspec.structs.asdict(spec))
+    fields = msgspec.structs.asdict(spec)
+    fields.pop("battery")
+    return QuadrotorParams(**fields)
+
+
+def battery_params(spec: QuadrotorSpec) -> BatteryParams:
+    """The pack's parameters from `[quadrotor.battery]` (same field names, less the reserve)."""
+    fields = msgspec.structs.asdict(spec.battery)
+    fields.pop("reserve_fraction")
+    return BatteryParams(**fields)
 
 
 def imu_periods_per_tick(dt_s: float) -> int:
