@@ -11,6 +11,7 @@ import pytest
 
 from agent.config import agent_config
 from messages.scenario import QuadrotorSpec, ScenarioError, load_scenario_text
+from sim.vehicles.quad_sensors import BatteryParams
 from sim.vehicles.quadrotor import QuadrotorParams
 
 TEXT = """name = "q"
@@ -47,7 +48,13 @@ def test_defaults_ground_robots_walls_and_the_models_params() -> None:
     assert wall.top_m == math.inf and building.top_m == 1.5
     assert scenario.targets[0].z_m is None
     # the section's defaults are the model's own (one source of truth each side)
-    assert msgspec.structs.asdict(QuadrotorSpec()) == dataclasses.asdict(QuadrotorParams())
+    spec = msgspec.structs.asdict(QuadrotorSpec())
+    battery = msgspec.structs.asdict(spec.pop("battery"))
+    assert spec == dataclasses.asdict(QuadrotorParams())
+    pack = dataclasses.asdict(BatteryParams())
+    battery.pop("reserve_fraction")  # a planning margin, not the pack's
+    assert battery == {k: v for k, v in pack.items() if k in battery}
+    assert set(pack) - set(battery) == {"voltage_noise_std_v"}  # the sensor's, not the pack's
     assert agent_config(scenario).flight.cruise_altitude_m == 2.0
 
 
