@@ -28,10 +28,21 @@ Where we differ:
   directions in 3D), and slid back along the path by 0, 1/2, 4/5 or all of its distance (so
   that the vehicle may turn up to 90 degrees, e.g. round a roundabout), times speeds from the
   preferred one down to 0. The cost of a candidate velocity u (path direction t):
-  (u_pref - u.t) / v_max + 1/2 (u_pref - |u|) / v_max (lost progress, and lost speed: moving
-  sideways beats stopping), plus side_bias for a left offset (the right-hand rule), plus
-  hysteresis for moving off the last offset; candidates in conflict cost more than any free
-  one, and among them the later first contact is preferred.
+  (u_pref - u.t) / v_max, the lost progress only (lost speed is not charged apart: slowing
+  down to let a neighbour by costs what a detour of the same progress costs, so a vehicle
+  does not ride a stream sideways rather than wait and cut behind it), plus side_bias for a
+  left offset of the carrot, plus side_bias times the fraction of the neighbours in conflict
+  that u would pass on the wrong side (below), plus hysteresis for moving off the last
+  offset; candidates in conflict cost more than any free one, and among them the later first
+  contact is preferred.
+- The right-hand rule in velocity space, ours (roundabout-consistent): candidate u passes
+  neighbour j on the right when, with the reciprocal relative velocity w (below), j goes
+  round i counterclockwise, (d x w)_z > 0 (horizontal components). (d x w)_z is the same
+  seen from j (both d and w change sign), so a pair agrees on it; and when everyone keeps
+  it, a crowd converging on a point circulates counterclockwise round it, a roundabout,
+  instead of each vehicle keeping right of its own path only (which in a crowd can pass one
+  neighbour on the right and the next on the left). On the point-mass ring of 64 (RVO2's
+  Circle density) these two changes took the makespan from 1.35 to 1.21 x free flight.
 - A safety layer of ours above that: a candidate that would come closer to a neighbour than
   r_i + r_j + margin / 2 within safety_horizon_s if that neighbour kept its velocity is used
   only when all would, the latest touch first, and among those already that close the one
@@ -52,11 +63,11 @@ Where we differ:
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
-from agent.avoidance.geometry import first_contact, path_frame
+from agent.avoidance.geometry import first_contact, passing_turn, path_frame
 from agent.avoidance.types import (
     AvoidanceParams,
     AvoidanceResult,
@@ -73,8 +84,6 @@ _CONFLICT_COST = 10.0
 _RING_DIRECTIONS_3D = 8
 # Fractions of the carrot's distance by which it may slide back along the path.
 _SLIDES = (0.0, 0.5, 0.8, 1.0)
-# Weight of lost speed beside lost progress: a sideways move at speed costs less than a stop.
-SPEED_LOSS_WEIGHT = 0.5
 
 
 @dataclass(frozen=True)
@@ -136,12 +145,14 @@ class Drca:
         speeds = preferred * np.linspace(1.0, 0.0, p.speed_steps + 1)  # (S,); 0 is preferred
         directions = _unit(carrots - position)  # (K, D)
         velocities = speeds[:, None, None] * directions[None, :, :]  # (S, K, D)
-        contact_s = self._first_contact(own, position, speeds, directions, visible)[0].min(axis=2)
+        contact_s, _ = self._min_contact(own, position, speeds, directions, visible, True)
         cost = self._cost(velocities, heading, offsets[:, 1:], contact_s, preferred)
-        touch_s, closing = self._first_contact(
-            own, position, speeds, directions, visible, reciprocal=False
+        touch_s, closing = self._min_contact(own, position, speeds, directions, visible, False)
+        cost += self._safety_cost(touch_s, closing)
+        in_conflict = preferred_contact <= p.horizon_s
+        cost += p.side_bias * self._wrong_side(
+            own, position, speeds, directions, visible, in_conflict
         )
-        cost += self._safety_cost(touch_s.min(axis=2), closing)
         return self._choose(position, carrot, carrots, speeds, offsets, cost, conflicts, is_free)
 
     def _track_progress(
@@ -218,6 +229,43 @@ class Drca:
         keep = ~((moves[:, 0] <= -1.0) & (np.abs(moves[:, 1:]).sum(axis=1) == 0.0))
         return moves[keep]
 
+    def _min_contact(
+        self,
+        own: OwnVehicle,
+        position: np.ndarray,
+        speeds: np.ndarray,
+        directions: np.ndarray,
+        visible: _Visible,
+        reciprocal: bool,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Per candidate (S, K): the earliest first contact (s) over the neighbours that can
+        be reached within the horizon (the safety horizon when not reciprocal), and the
+        fastest closing-in speed (m/s); see _first_contact.
+
+        A neighbour at distance |d| beyond separation R + w_max h, w_max = |g_j| + s_max /
+        alpha_j bounding |w| (g_j as in _first_contact), cannot be touched within h by any
+        candidate: it is left out, which changes no cost (contacts after h cost nothing).
+        """
+        p = self.params
+        if reciprocal:
+            inverse, reach_s, margin = 1.0 / visible.share, p.horizon_s, 0.0
+        else:
+            inverse, reach_s = np.ones(len(visible.share)), p.safety_horizon_s
+            margin = p.separation_margin_m / 2
+        own_velocity = np.asarray(own.velocity_mps, float)
+        g = visible.velocity_mps - np.outer(1.0 - inverse, own_velocity)
+        w_max = np.linalg.norm(g, axis=1) + float(speeds.max()) * inverse
+        distance = np.linalg.norm(visible.position_m - position, axis=1)
+        near = distance - (visible.separation_m - margin) <= w_max * reach_s + 1e-9
+        shape = (len(speeds), len(directions))
+        if not near.any():
+            return np.full(shape, np.inf), np.zeros(shape)
+        subset = _Visible(*(getattr(visible, f.name)[near] for f in fields(visible)))
+        contact, closing = self._first_contact(
+            own, position, speeds, directions, subset, reciprocal=reciprocal
+        )
+        return contact.min(axis=2), closing
+
     def _first_contact(
         self,
         own: OwnVehicle,
@@ -273,8 +321,7 @@ class Drca:
         """Cost (S, K) of the candidate velocities u (see the module docstring):
 
         (u_pref - u.t) / v_max  lost progress along the path direction t,
-        + SPEED_LOSS_WEIGHT (u_pref - |u|) / v_max  (moving sideways beats stopping),
-        + side_bias * left offset / max offset  (the right-hand rule),
+        + side_bias * left offset / max offset  (the right-hand rule, on the carrot),
         + side_bias * vertical offset against the semicircular rule / max offset (3D),
         + hysteresis * |offset - last offset| / max offset  (not while stuck),
         + a conflict cost above any of these, smaller for a later first contact.
@@ -282,8 +329,7 @@ class Drca:
         p = self.params
         scale = max(p.max_lateral_offset_m, 1e-9)
         progress = velocities @ heading
-        speed = np.linalg.norm(velocities, axis=2)
-        cost = (preferred - progress + SPEED_LOSS_WEIGHT * (preferred - speed)) / p.max_speed_mps
+        cost = (preferred - progress) / p.max_speed_mps
         left = np.maximum(-lateral[:, 0], 0.0) / scale
         dim = lateral.shape[1]
         previous = self._offset if len(self._offset) == dim else np.zeros(dim)
@@ -295,6 +341,27 @@ class Drca:
             cost = cost + p.side_bias * np.maximum(wrong_way, 0.0) / scale
         late = np.clip(contact_s / p.horizon_s, 0.0, 1.0)
         return cost + np.where(contact_s <= p.horizon_s, _CONFLICT_COST * (2.0 - late), 0.0)
+
+    def _wrong_side(
+        self,
+        own: OwnVehicle,
+        position: np.ndarray,
+        speeds: np.ndarray,
+        directions: np.ndarray,
+        visible: _Visible,
+        in_conflict: np.ndarray,
+    ) -> np.ndarray:
+        """Fraction (S, K) of the neighbours in conflict that candidate u would pass on the
+        wrong side: with the right-hand rule each sees the other go round it counterclockwise,
+        (d x w)_z > 0 (horizontal components), w the reciprocal relative velocity."""
+        if not in_conflict.any():
+            return np.zeros((len(speeds), len(directions)))
+        d = (visible.position_m - position)[in_conflict, :2]
+        inverse = 1.0 / visible.share[in_conflict]
+        own_velocity = np.asarray(own.velocity_mps, float)
+        g = (visible.velocity_mps[in_conflict] - np.outer(1.0 - inverse, own_velocity))[:, :2]
+        cross = passing_turn(d, g, inverse, speeds, directions[:, :2])
+        return (cross < 0).mean(axis=2)
 
     def _safety_cost(self, touch_s: np.ndarray, closing_mps: np.ndarray) -> np.ndarray:
         """Above every other cost: coming too close within safety_horizon_s if the neighbours

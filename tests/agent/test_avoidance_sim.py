@@ -4,7 +4,8 @@ Oracle: the centre distances of the recorded positions, by scipy (>= r_i + r_j: 
 and arrival times against free-flight times (distance / speed, closed form). Bounds: every
 agent within LIVENESS_FACTOR x its own free-flight time (no deadlock, no agent starved; loose
 on purpose, a test of liveness, not of tuning); and for the symmetric encounters also the
-issue's goal, the last arrival within 1.3 x the longest free-flight time.
+issue's goal, the last arrival within 1.3 x the longest free-flight time. The right-hand rule
+is judged on the trajectories too: the bearing of p_j - p_i, unwrapped over the run.
 """
 
 from __future__ import annotations
@@ -14,13 +15,13 @@ import pytest
 from scipy.spatial.distance import pdist
 
 from agent.avoidance import Drca, NoAvoidance
-from agent.avoidance.pointmass import Scenario, circle, crossing, simulate
+from agent.avoidance.pointmass import RunResult, Scenario, circle, crossing, simulate
 
 TIME_FACTOR = 1.3
 LIVENESS_FACTOR = 2.0
 
 
-def _check(scenario: Scenario, makespan: bool = True) -> None:
+def _check(scenario: Scenario, makespan: bool = True) -> RunResult:
     result = simulate(scenario, lambda i: Drca(), record=True)
     assert result.positions_m is not None
     closest = min(float(pdist(frame).min()) for frame in result.positions_m)
@@ -30,6 +31,7 @@ def _check(scenario: Scenario, makespan: bool = True) -> None:
     assert np.all(result.arrival_s <= LIVENESS_FACTOR * free + scenario.dt_s)
     if makespan:
         assert result.arrival_s.max() <= TIME_FACTOR * free.max() + scenario.dt_s
+    return result
 
 
 def test_four_meet_at_a_crossing() -> None:
@@ -39,6 +41,20 @@ def test_four_meet_at_a_crossing() -> None:
 
 def test_a_ring_of_eight_swaps_to_the_antipodes() -> None:
     _check(circle(8, circle_m=1.5))
+
+
+def test_a_ring_of_twelve_passes_everyone_on_the_right() -> None:
+    """A roundabout: in the antipodal swap the bearing of p_j - p_i ends reversed, so it turns
+    by an odd multiple of pi; passing on the right (each sees the other go round it
+    counterclockwise) is +pi for every pair, passing on the left -pi."""
+    result = _check(circle(12))
+    assert result.positions_m is not None
+    d = result.positions_m[:, None, :, :] - result.positions_m[:, :, None, :]
+    bearing = np.unwrap(np.arctan2(d[..., 1], d[..., 0]), axis=0)
+    turn = (bearing[-1] - bearing[0])[np.triu_indices(12, k=1)]
+    # Arrival within 0.01 m of antipodal goals on a 2.6 m circle: the end bearing is pi off
+    # the start to within a few mrad; 0.1 rad separates +pi from any other odd multiple.
+    np.testing.assert_allclose(turn, np.pi, atol=0.1)
 
 
 def test_a_ring_of_six_in_3d_swaps_to_the_antipodes() -> None:

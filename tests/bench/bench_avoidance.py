@@ -1,7 +1,7 @@
 """DRCA against ORCA (RVO2, PyPI pyrvo) on the point-mass scenarios of issue 8.
 
-Run: `.venv/bin/python tests/bench/bench_avoidance.py [--seed S] [--repeats N]` from the
-project root. Prints figures only; it asserts nothing about time. Exit status 1 when ORCA's
+Run: `.venv/bin/python tests/bench/bench_avoidance.py [--seed S] [--repeats N] [--rings N ...]`
+from the project root. Prints figures only; it asserts nothing about time. Exit status 1 when ORCA's
 peer library (pyrvo) is missing.
 
 Runs: circle N=16, circle N=64 (the RVO2 Circle density, see agent/avoidance/bench_cli.py)
@@ -9,6 +9,8 @@ and a crossing of N=32 on an 8 m square (seeded), both methods on the same scena
 cost of one vehicle's avoidance step with 32 neighbours in range and on collision courses.
 Each figure is defined in agent/avoidance/bench_cli.py; the goal of the issue: DRCA with no
 deadlock, no overlap (min_separation_m >= 0) and completion_ratio <= 1.3 on all three.
+--rings N ...: also DRCA alone on circles of those sizes (at the same density), to see whether
+the circle figure holds beside N = 64 (it is sensitive to small changes of the scenario).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=0, help="crossing placement seed")
     parser.add_argument("--repeats", type=int, default=300, help="steps timed with 32 neighbours")
+    parser.add_argument("--rings", type=int, nargs="*", default=[], help="DRCA-only circle sizes")
     args = parser.parse_args()
     rows = []
     try:
@@ -45,6 +48,10 @@ def main() -> int:
             for method in METHODS:
                 rows.append(run(method, scenario, AvoidanceParams(), SimSettings()))
                 print(f"done: {method} {name} N={n}", file=sys.stderr, flush=True)
+        for n in args.rings:
+            ring = make_scenario("circle", n, 0)
+            rows.append(run("drca", ring, AvoidanceParams(), SimSettings()))
+            print(f"done: drca circle N={n}", file=sys.stderr, flush=True)
         print(table(rows))
         print()
         print(f"cost of one vehicle's step with {NEIGHBOURS} neighbours (us):")
