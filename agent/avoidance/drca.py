@@ -28,21 +28,10 @@ Where we differ:
   directions in 3D), and slid back along the path by 0, 1/2, 4/5 or all of its distance (so
   that the vehicle may turn up to 90 degrees, e.g. round a roundabout), times speeds from the
   preferred one down to 0. The cost of a candidate velocity u (path direction t):
-  (u_pref - u.t) / v_max, the lost progress only (lost speed is not charged apart: slowing
-  down to let a neighbour by costs what a detour of the same progress costs, so a vehicle
-  does not ride a stream sideways rather than wait and cut behind it), plus side_bias for a
-  left offset of the carrot, plus side_bias times the fraction of the neighbours in conflict
-  that u would pass on the wrong side (below), plus hysteresis for moving off the last
-  offset; candidates in conflict cost more than any free one, and among them the later first
-  contact is preferred.
-- The right-hand rule in velocity space, ours (roundabout-consistent): candidate u passes
-  neighbour j on the right when, with the reciprocal relative velocity w (below), j goes
-  round i counterclockwise, (d x w)_z > 0 (horizontal components). (d x w)_z is the same
-  seen from j (both d and w change sign), so a pair agrees on it; and when everyone keeps
-  it, a crowd converging on a point circulates counterclockwise round it, a roundabout,
-  instead of each vehicle keeping right of its own path only (which in a crowd can pass one
-  neighbour on the right and the next on the left). On the point-mass ring of 64 (RVO2's
-  Circle density) these two changes took the makespan from 1.35 to 1.21 x free flight.
+  (u_pref - u.t) / v_max + 1/2 (u_pref - |u|) / v_max (lost progress, and lost speed: moving
+  sideways beats stopping), plus side_bias for a left offset (the right-hand rule), plus
+  hysteresis for moving off the last offset; candidates in conflict cost more than any free
+  one, and among them the later first contact is preferred.
 - A safety layer of ours above that: a candidate that would come closer to a neighbour than
   r_i + r_j + margin / 2 within safety_horizon_s if that neighbour kept its velocity is used
   only when all would, the latest touch first, and among those already that close the one
@@ -67,7 +56,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from agent.avoidance.geometry import first_contact, passing_turn, path_frame
+from agent.avoidance.geometry import first_contact, path_frame
 from agent.avoidance.types import (
     AvoidanceParams,
     AvoidanceResult,
@@ -84,6 +73,8 @@ _CONFLICT_COST = 10.0
 _RING_DIRECTIONS_3D = 8
 # Fractions of the carrot's distance by which it may slide back along the path.
 _SLIDES = (0.0, 0.5, 0.8, 1.0)
+# Weight of lost speed beside lost progress: a sideways move at speed costs less than a stop.
+SPEED_LOSS_WEIGHT = 0.5
 
 
 @dataclass(frozen=True)
@@ -149,10 +140,6 @@ class Drca:
         cost = self._cost(velocities, heading, offsets[:, 1:], contact_s, preferred)
         touch_s, closing = self._min_contact(own, position, speeds, directions, visible, False)
         cost += self._safety_cost(touch_s, closing)
-        in_conflict = preferred_contact <= p.horizon_s
-        cost += p.side_bias * self._wrong_side(
-            own, position, speeds, directions, visible, in_conflict
-        )
         return self._choose(position, carrot, carrots, speeds, offsets, cost, conflicts, is_free)
 
     def _track_progress(
@@ -321,7 +308,8 @@ class Drca:
         """Cost (S, K) of the candidate velocities u (see the module docstring):
 
         (u_pref - u.t) / v_max  lost progress along the path direction t,
-        + side_bias * left offset / max offset  (the right-hand rule, on the carrot),
+        + SPEED_LOSS_WEIGHT (u_pref - |u|) / v_max  (moving sideways beats stopping),
+        + side_bias * left offset / max offset  (the right-hand rule),
         + side_bias * vertical offset against the semicircular rule / max offset (3D),
         + hysteresis * |offset - last offset| / max offset  (not while stuck),
         + a conflict cost above any of these, smaller for a later first contact.
@@ -329,7 +317,8 @@ class Drca:
         p = self.params
         scale = max(p.max_lateral_offset_m, 1e-9)
         progress = velocities @ heading
-        cost = (preferred - progress) / p.max_speed_mps
+        speed = np.linalg.norm(velocities, axis=2)
+        cost = (preferred - progress + SPEED_LOSS_WEIGHT * (preferred - speed)) / p.max_speed_mps
         left = np.maximum(-lateral[:, 0], 0.0) / scale
         dim = lateral.shape[1]
         previous = self._offset if len(self._offset) == dim else np.zeros(dim)
@@ -341,27 +330,6 @@ class Drca:
             cost = cost + p.side_bias * np.maximum(wrong_way, 0.0) / scale
         late = np.clip(contact_s / p.horizon_s, 0.0, 1.0)
         return cost + np.where(contact_s <= p.horizon_s, _CONFLICT_COST * (2.0 - late), 0.0)
-
-    def _wrong_side(
-        self,
-        own: OwnVehicle,
-        position: np.ndarray,
-        speeds: np.ndarray,
-        directions: np.ndarray,
-        visible: _Visible,
-        in_conflict: np.ndarray,
-    ) -> np.ndarray:
-        """Fraction (S, K) of the neighbours in conflict that candidate u would pass on the
-        wrong side: with the right-hand rule each sees the other go round it counterclockwise,
-        (d x w)_z > 0 (horizontal components), w the reciprocal relative velocity."""
-        if not in_conflict.any():
-            return np.zeros((len(speeds), len(directions)))
-        d = (visible.position_m - position)[in_conflict, :2]
-        inverse = 1.0 / visible.share[in_conflict]
-        own_velocity = np.asarray(own.velocity_mps, float)
-        g = (visible.velocity_mps[in_conflict] - np.outer(1.0 - inverse, own_velocity))[:, :2]
-        cross = passing_turn(d, g, inverse, speeds, directions[:, :2])
-        return (cross < 0).mean(axis=2)
 
     def _safety_cost(self, touch_s: np.ndarray, closing_mps: np.ndarray) -> np.ndarray:
         """Above every other cost: coming too close within safety_horizon_s if the neighbours

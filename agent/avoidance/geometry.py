@@ -33,20 +33,6 @@ def first_contact(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     return np.where(c <= 0, np.where(b < 0, 0.0, np.inf), np.maximum(root, 0.0))
 
 
-def passing_turn(
-    d: np.ndarray, g: np.ndarray, inverse: np.ndarray, speeds: np.ndarray, directions: np.ndarray
-) -> np.ndarray:
-    """(d x w)_z (m^2/s) for the relative velocities w = g_j - s e_k / alpha_j in 2D, (S, K, M):
-    > 0 when j goes round i counterclockwise (i passes it on the right), < 0 clockwise.
-
-    d, g: (M, 2) relative positions and offsets of relative velocity; inverse: (M,) 1 / alpha;
-    speeds: (S,); directions e: (K, 2). Linear in s: (d x g) - s (d x e) / alpha.
-    """
-    d_g = d[:, 0] * g[:, 1] - d[:, 1] * g[:, 0]  # (M,)
-    d_e = directions[:, 1, None] * d[None, :, 0] - directions[:, 0, None] * d[None, :, 1]
-    return d_g - speeds[:, None, None] * d_e * inverse  # (S, K, M)
-
-
 def closest_approach(d: np.ndarray, w: np.ndarray, horizon_s: float) -> tuple[float, float]:
     """Time (s, in [0, horizon]) and distance (m) of the closest point of approach."""
     a = float(w @ w)

@@ -75,9 +75,8 @@ class AvoidanceParams:
     stuck_after_s: a vehicle that advances less than stuck_progress_m toward its carrot over
         this long reports stuck, s (> 0).
     stuck_progress_m: see stuck_after_s, m (> 0).
-    side_bias: the right-hand rule (>= 0): extra cost, per unit of normalised offset, of a left
-        (not right) offset of the carrot, and per fraction of the neighbours in conflict that a
-        candidate would pass on the wrong side (see `Drca`).
+    side_bias: extra cost, per unit of normalised offset, of a left (not right) offset: the
+        right-hand rule (>= 0).
     hysteresis: cost, per unit of normalised offset, of moving the offset from the last step's
         (>= 0); keeps the vehicle on the side it chose.
     """
