@@ -52,7 +52,7 @@ Where we differ:
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -136,12 +136,10 @@ class Drca:
         speeds = preferred * np.linspace(1.0, 0.0, p.speed_steps + 1)  # (S,); 0 is preferred
         directions = _unit(carrots - position)  # (K, D)
         velocities = speeds[:, None, None] * directions[None, :, :]  # (S, K, D)
-        contact_s = self._first_contact(own, position, speeds, directions, visible)[0].min(axis=2)
+        contact_s, _ = self._min_contact(own, position, speeds, directions, visible, True)
         cost = self._cost(velocities, heading, offsets[:, 1:], contact_s, preferred)
-        touch_s, closing = self._first_contact(
-            own, position, speeds, directions, visible, reciprocal=False
-        )
-        cost += self._safety_cost(touch_s.min(axis=2), closing)
+        touch_s, closing = self._min_contact(own, position, speeds, directions, visible, False)
+        cost += self._safety_cost(touch_s, closing)
         return self._choose(position, carrot, carrots, speeds, offsets, cost, conflicts, is_free)
 
     def _track_progress(
@@ -217,6 +215,43 @@ class Drca:
         moves = np.vstack(rows)
         keep = ~((moves[:, 0] <= -1.0) & (np.abs(moves[:, 1:]).sum(axis=1) == 0.0))
         return moves[keep]
+
+    def _min_contact(
+        self,
+        own: OwnVehicle,
+        position: np.ndarray,
+        speeds: np.ndarray,
+        directions: np.ndarray,
+        visible: _Visible,
+        reciprocal: bool,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Per candidate (S, K): the earliest first contact (s) over the neighbours that can
+        be reached within the horizon (the safety horizon when not reciprocal), and the
+        fastest closing-in speed (m/s); see _first_contact.
+
+        A neighbour at distance |d| beyond separation R + w_max h, w_max = |g_j| + s_max /
+        alpha_j bounding |w| (g_j as in _first_contact), cannot be touched within h by any
+        candidate: it is left out, which changes no cost (contacts after h cost nothing).
+        """
+        p = self.params
+        if reciprocal:
+            inverse, reach_s, margin = 1.0 / visible.share, p.horizon_s, 0.0
+        else:
+            inverse, reach_s = np.ones(len(visible.share)), p.safety_horizon_s
+            margin = p.separation_margin_m / 2
+        own_velocity = np.asarray(own.velocity_mps, float)
+        g = visible.velocity_mps - np.outer(1.0 - inverse, own_velocity)
+        w_max = np.linalg.norm(g, axis=1) + float(speeds.max()) * inverse
+        distance = np.linalg.norm(visible.position_m - position, axis=1)
+        near = distance - (visible.separation_m - margin) <= w_max * reach_s + 1e-9
+        shape = (len(speeds), len(directions))
+        if not near.any():
+            return np.full(shape, np.inf), np.zeros(shape)
+        subset = _Visible(*(getattr(visible, f.name)[near] for f in fields(visible)))
+        contact, closing = self._first_contact(
+            own, position, speeds, directions, subset, reciprocal=reciprocal
+        )
+        return contact.min(axis=2), closing
 
     def _first_contact(
         self,
