@@ -19,7 +19,8 @@ NonNegative = Annotated[float, msgspec.Meta(ge=0)]
 class AvoidanceConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
     """`[agent.avoidance]`: collision avoidance between vehicles (DRCA on the carrot).
 
-    method: "drca", or "none" (no avoidance: for comparison runs only).
+    method: "drca", or "none" (no DRCA, for comparison runs only: the last-resort brake still
+        keeps a vehicle from driving into a neighbour, so a head-on encounter then stalls).
     share_rate_hz: how often this vehicle publishes its Intent for the others (and on every
         mode change); 10 Hz keeps a neighbour's data under 0.1 s old, well inside DRCA's
         stale_after_s, at 1/2 the traffic of every 20 Hz tick.
