@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from messages.geometry import wrap_angle
 from messages.header import Stamper
 from messages.keys import Keys
 from messages.scenario import FaultSpec, Scenario
@@ -503,7 +504,7 @@ class SimNode:
                     x_m=x + float(noise[0]),
                     y_m=y + float(noise[1]),
                     z_m=z + float(noise[2]),
-                    yaw_rad=_wrap(yaw + float(self.rng.normal(0.0, CAMERA_YAW_STD_RAD))),
+                    yaw_rad=wrap_angle(yaw + float(self.rng.normal(0.0, CAMERA_YAW_STD_RAD))),
                 )
             )
         key = self.keys.camera
@@ -518,10 +519,6 @@ class SimNode:
 def _at(fraction: float, count: int) -> int:
     """The index of the sub-step of `count` that ends at or after `fraction` of the tick."""
     return min(count - 1, max(0, math.ceil(fraction * count - 1e-9) - 1))
-
-
-def _wrap(angle_rad: float) -> float:
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def _clip(duty: float) -> float:

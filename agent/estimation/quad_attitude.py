@@ -33,8 +33,8 @@ from agent.estimation.quad_rotation import (
     euler_from_rotation,
     exp_so3,
     rotation_from_euler,
-    wrap_angle_rad,
 )
+from messages.geometry import wrap_angle
 
 _E_Z = np.array([0.0, 0.0, 1.0])
 
@@ -138,7 +138,7 @@ class MahonyFilter:
     def update_yaw(self, yaw_rad: float) -> float:
         """Take a camera yaw (rad): the innovation (wrapped, rad) is fed to the next predictions
         as a rate correction about world z, decaying as it is applied. Returns the innovation."""
-        innovation = wrap_angle_rad(yaw_rad - self.attitude_rad[2])
+        innovation = wrap_angle(yaw_rad - self.attitude_rad[2])
         self._yaw_error_rad = innovation
         return innovation
 

@@ -13,11 +13,6 @@ import math
 import numpy as np
 
 
-def wrap_angle_rad(angle_rad: float) -> float:
-    """The angle wrapped to [-pi, pi), radians."""
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
-
-
 def rotation_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
     """Body-to-world rotation (3, 3) for Z-Y-X Euler angles (radians)."""
     cr, sr = math.cos(roll_rad), math.sin(roll_rad)

@@ -29,13 +29,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from messages.geometry import wrap_angle  # noqa: F401 - re-exported
+
 R2D = 180.0 / math.pi
-
-
-def wrap_angle(angle_rad: float) -> float:
-    """Wrap an angle in radians to [-pi, pi)."""
-    wrapped = (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
-    return -math.pi if wrapped >= math.pi else wrapped
 
 
 @dataclass(frozen=True)

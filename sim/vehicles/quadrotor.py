@@ -72,6 +72,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from messages.geometry import wrap_angle
+
 # Sub-step bounds for RK4 (see the module docstring for why).
 MAX_SUBSTEP_S = 0.002
 _SUBSTEPS_PER_TAU = 5
@@ -345,12 +347,6 @@ def default_substeps(params: QuadrotorParams, dt_s: float) -> int:
     return max(1, math.ceil(dt_s / h_max - 1e-9))
 
 
-def _wrap_angle(angle_rad: float) -> float:
-    """Wrap an angle in radians to [-pi, pi)."""
-    wrapped = (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
-    return -math.pi if wrapped >= math.pi else wrapped
-
-
 def _grounded(x: np.ndarray) -> np.ndarray:
     """The state held by the ground: z, velocity, roll, pitch and all rates zero."""
     g = x.copy()
@@ -451,7 +447,7 @@ def step(
             _lag_rotors_exactly(x_next, command, (1.0 - frac) * h, params.motor_time_constant_s)
             on_ground = True
         x = x_next
-    x[_PSI] = _wrap_angle(float(x[_PSI]))
+    x[_PSI] = wrap_angle(float(x[_PSI]))
     final = QuadrotorState.from_vector(x, on_ground=on_ground)
     return StepResult(
         state=final,
