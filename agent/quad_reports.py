@@ -15,6 +15,7 @@ from agent.estimation.quad_estimator import QuadEstimate
 from agent.guidance.carrot3d import CarrotOutput
 from agent.mission import Mission
 from agent.pipeline import NS
+from agent.reports import HEALTH_PERIOD_NS, bid_message
 from messages.header import Stamper
 from messages.keys import Keys
 from messages.sim import Actuation
@@ -29,7 +30,6 @@ from messages.vehicle import (
     VehicleState,
 )
 
-HEALTH_PERIOD_NS = NS
 Vec3 = tuple[float, float, float]
 
 
@@ -75,13 +75,8 @@ class QuadOutbox:
     def bid(
         self, stamp_ns: int, round_id: int, available: bool, costs: tuple[BidCost, ...]
     ) -> tuple[str, Bid]:
-        key = self.keys.bid(self.vehicle_id)
-        return key, Bid(
-            header=self.stamper.header(key, stamp_ns),
-            vehicle_id=self.vehicle_id,
-            round_id=round_id,
-            available=available,
-            costs=costs,
+        return bid_message(
+            self.stamper, self.keys, self.vehicle_id, stamp_ns, round_id, available, costs
         )
 
     def intent(self, stamp_ns: int, changed: bool, now: Flying) -> list[tuple[str, Any]]:

@@ -103,13 +103,8 @@ class Outbox:
     def bid(
         self, stamp_ns: int, round_id: int, available: bool, costs: tuple[BidCost, ...]
     ) -> tuple[str, Bid]:
-        key = self.keys.bid(self.vehicle_id)
-        return key, Bid(
-            header=self.stamper.header(key, stamp_ns),
-            vehicle_id=self.vehicle_id,
-            round_id=round_id,
-            available=available,
-            costs=costs,
+        return bid_message(
+            self.stamper, self.keys, self.vehicle_id, stamp_ns, round_id, available, costs
         )
 
     def reports(
@@ -152,6 +147,26 @@ class Outbox:
             )
             out.append((key, state))
         return out
+
+
+def bid_message(
+    stamper: Stamper,
+    keys: Keys,
+    vehicle_id: int,
+    stamp_ns: int,
+    round_id: int,
+    available: bool,
+    costs: tuple[BidCost, ...],
+) -> tuple[str, Bid]:
+    """A vehicle's Bid (ground or flying) under its header."""
+    key = keys.bid(vehicle_id)
+    return key, Bid(
+        header=stamper.header(key, stamp_ns),
+        vehicle_id=vehicle_id,
+        round_id=round_id,
+        available=available,
+        costs=costs,
+    )
 
 
 def vehicle_state(

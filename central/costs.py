@@ -51,10 +51,7 @@ class PlannerCosts:
 
     def is_free(self, x_m: float, y_m: float) -> bool:
         """Inside the map and outside every inflated obstacle (always, without a grid)."""
-        if self.grid is None:
-            return True
-        row, col = self.grid.spec.world_to_cell(x_m, y_m)
-        return self.grid.spec.in_bounds(row, col) and not bool(self.grid.inflated[row, col])
+        return self.grid is None or self.grid.is_free_xy(x_m, y_m)
 
     def between(self, points: Sequence[Point]) -> np.ndarray:
         """(n, n) symmetric matrix of lengths between points, zero diagonal."""

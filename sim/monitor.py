@@ -241,12 +241,27 @@ class RunMonitor:
     @property
     def complete(self) -> bool:
         """Every target reached (the run can end); with central's return_to_base, also every
-        vehicle that visited a stop landed (at home, where central lands it)."""
+        vehicle that visited a stop truly back within reach_radius_m of its start (the sim's
+        true pose) and landed there."""
         if len(self.reached()) != len(self.targets):
             return False
         if not self.scenario.central.get("return_to_base", False):
             return True
-        return all(s.mode == Mode.LANDED for s in self.states.values() if s.visited_ids)
+        return all(
+            self._truly_home(v) and s.mode == Mode.LANDED
+            for v, s in self.states.items()
+            if s.visited_ids
+        )
+
+    def _truly_home(self, vehicle_id: int) -> bool:
+        """The vehicle's true pose is within reach_radius_m of where it started."""
+        if self.truth is None:
+            return False
+        pose = next((p for p in self.truth.vehicles if p.vehicle_id == vehicle_id), None)
+        start = next((v for v in self.scenario.vehicles if v.id == vehicle_id), None)
+        if pose is None or start is None:
+            return False
+        return math.hypot(pose.x_m - start.x_m, pose.y_m - start.y_m) <= self.radius_m
 
     @property
     def safe(self) -> bool:

@@ -7,13 +7,7 @@ import math
 import numpy as np
 
 from messages.scenario import Box, MapSpec
-
-
-def distance_to_box(x_m: float, y_m: float, box: Box) -> float:
-    """Euclidean distance (m) from a point to a box; 0 inside."""
-    dx = max(box.xmin_m - x_m, 0.0, x_m - box.xmax_m)
-    dy = max(box.ymin_m - y_m, 0.0, y_m - box.ymax_m)
-    return math.hypot(dx, dy)
+from messages.validate import distance_to_box_m
 
 
 class World:
@@ -32,7 +26,7 @@ class World:
         hits: list[tuple[float, float]] = []
         step = self.spec.cell_m
         for box in self.boxes:
-            if distance_to_box(x_m, y_m, box) > radius_m:
+            if distance_to_box_m(x_m, y_m, box) > radius_m:
                 continue
             for px, py in _boundary_points(box, step):
                 if math.hypot(px - x_m, py - y_m) <= radius_m:
@@ -45,7 +39,7 @@ class World:
             return True
         if not (body_radius_m <= y_m <= self.spec.height_m - body_radius_m):
             return True
-        return any(distance_to_box(x_m, y_m, box) < body_radius_m for box in self.boxes)
+        return any(distance_to_box_m(x_m, y_m, box) < body_radius_m for box in self.boxes)
 
     def in_collision_3d(
         self, x_m: float, y_m: float, bottom_m: float, body_radius_m: float
@@ -59,7 +53,7 @@ class World:
         if not (body_radius_m <= y_m <= spec.height_m - body_radius_m):
             return True
         return any(
-            box.top_m > bottom_m and distance_to_box(x_m, y_m, box) < body_radius_m
+            box.top_m > bottom_m and distance_to_box_m(x_m, y_m, box) < body_radius_m
             for box in self.boxes
         )
 

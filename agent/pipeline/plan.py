@@ -104,9 +104,7 @@ class MapAndPlan:
     def is_free_xy(self, x_m: float, y_m: float) -> bool:
         """Collision avoidance's map check: the point is inside the map and in no inflated
         cell of this vehicle's map (known obstacles and those its range sensor found)."""
-        spec = self.grid.spec
-        row, col = spec.world_to_cell(x_m, y_m)
-        return spec.in_bounds(row, col) and not bool(self.grid.inflated[row, col])
+        return self.grid.is_free_xy(x_m, y_m)
 
 
 def path_blocked(

@@ -170,6 +170,11 @@ class OccupancyGrid:
         inflated = inflate_obstacles(blocked, inflation_radius_m, spec.cell_m, border_blocked)
         return cls(spec=spec, blocked=blocked, inflated=inflated)
 
+    def is_free_xy(self, x_m: float, y_m: float) -> bool:
+        """The world point is inside the grid and in no inflated cell."""
+        row, col = self.spec.world_to_cell(x_m, y_m)
+        return self.spec.in_bounds(row, col) and not bool(self.inflated[row, col])
+
     def add_obstacle_points(
         self, points_xy: Sequence[tuple[float, float]], inflation_radius_m: float
     ) -> np.ndarray:

@@ -18,8 +18,8 @@ import pytest
 from messages.command import GoTo
 from messages.header import Header
 from messages.scenario import Scenario
+from messages.validate import distance_to_box_m
 from messages.vehicle import Mode
-from sim.world import distance_to_box
 from tests.agent.loop import Loop
 
 CROSS_TRACK_BOUND_M = 0.15  # measured here: at most 0.12 m (the outward bulge after a corner)
@@ -82,7 +82,7 @@ def test_stays_out_of_the_inflated_obstacles(name: str, seed: int) -> None:
     while loop.agent.mode != Mode.ARRIVED and loop.sim.time_s < 90.0:
         loop.step()
         x, y = loop.true_xy()
-        clearance_m = min(distance_to_box(x, y, box) for box in boxes)
+        clearance_m = min(distance_to_box_m(x, y, box) for box in boxes)
         if clearance_m < allowed_m:
             entered.append((round(loop.sim.time_s, 2), x, y, clearance_m))
         worst_m = max(worst_m, _distance_to_polyline(np.array([x, y]), path))
