@@ -9,6 +9,7 @@ No transport, no clock: now_s is passed in.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from typing import Any
 
@@ -18,6 +19,7 @@ from messages.command import FollowRoute, GoTo, Hold, Land, Release, RouteStop
 from messages.header import Stamper
 from messages.keys import Keys
 
+_LOG = logging.getLogger("zenswarm.central")
 Out = list[tuple[str, Any]]
 Order = type[Hold] | type[Land] | type[Release]
 Stops = Land | Release  # commands after which a vehicle has none of its old plan to do
@@ -67,6 +69,9 @@ class Commands:
             return []
         had_plan = bool(record.plan)
         record.plan = plan
+        # every plan a vehicle is told, on the sim clock: the record the chaos judge rebuilds
+        # plans from (tests/integration/chaos_judge.py)
+        _LOG.info("t=%.3f s: vehicle %d plan %s", self.board.sim_ns / 1e9, record.vehicle_id, plan)
         header = self.stamper.header(self.keys.command(record.vehicle_id), self.board.sim_ns)
         vehicle_id, command_id = record.vehicle_id, self._new_id()
         targets = self.board.targets

@@ -21,6 +21,10 @@ class CentralConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fi
     restart_settle_s: after a restart from the journal, how long (central's clock: sim time
         in lockstep) central waits for its vehicles' liveliness and states before it
         allocates; the vehicles still missing then lose their targets.
+    stall_s: a unit whose remaining path to its target has not come down by
+        stall_progress_m for that long (central's clock) gives the target up (central/stall.py):
+        3 x the agents' deadlock time (`[agent.avoidance] stuck_after_s` 4 s: the deadlock is
+        seen, the tie-break gives way, the way is driven) before a target is put up again.
     mode: the coordination mode at start (see messages.central.CoordinationMode).
     objective: for auction and routes, "minsum" (energy) or "minmax" (time).
     return_to_base: routes are closed tours; each unit flies home after its last target and
@@ -32,6 +36,8 @@ class CentralConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fi
     rendezvous_margin_s: Annotated[float, msgspec.Meta(ge=0)] = 1.0
     state_timeout_s: Positive = 5.0
     restart_settle_s: Positive = 2.0
+    stall_s: Positive = 12.0
+    stall_progress_m: Positive = 0.1
     mode: CoordinationMode = "auto"
     objective: ObjectiveName = "minsum"
     return_to_base: bool = False

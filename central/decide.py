@@ -59,7 +59,7 @@ class Decider:
         lengths = {
             v: [
                 c[t.target_id].path_length_m
-                if t.target_id in c and c[t.target_id].reachable
+                if t.target_id in c and c[t.target_id].reachable and v not in t.stalled_ids
                 else math.inf
                 for t in targets
             ]
@@ -90,6 +90,7 @@ class Decider:
             else:
                 target.status, target.vehicle_ids = TargetStatus.PENDING, []
                 target.retry_after_s = now_s + settings.retry_s
+                target.stalled_ids.clear()  # reported unassigned: its retry is open to all
         for vehicle_id in sorted(costs):
             plan = list(allocation.plans.get(vehicle_id, ()))
             out += self.commands.plan(now_s, board.vehicles[vehicle_id], plan)

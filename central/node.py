@@ -38,6 +38,7 @@ from central.registry import (
     build_status,
 )
 from central.rounds import Rounds
+from central.stall import StallWatch
 from messages.central import AddTarget, CentralStatus, SetMode
 from messages.command import Land, Release
 from messages.header import Stamper
@@ -78,6 +79,9 @@ class CentralNode:
             self.board, keys, self.stamper, self.homing, config.command_retry_s
         )
         self.health_policy = HealthPolicy(self.board, self.commands, config.state_timeout_s)
+        self.stall = StallWatch(
+            self.board, self.commands, config.stall_s, config.stall_progress_m
+        )
         self.rounds = Rounds(
             self.board,
             keys,
@@ -251,6 +255,7 @@ class CentralNode:
         if self._settling(now_s):
             return self.commands.resend(now_s)
         self.health_policy.check_silence()
+        out += self.stall.check(now_s)
         out += self._resynchronise(now_s)
         current = self.rounds.closing(now_s)
         if current is not None:

@@ -69,6 +69,7 @@ class TargetRecord:
     reached_ns: int = 0
     retry_after_s: float = -math.inf
     z_m: float | None = None  # the height a quadrotor is to reach there (None: cruise)
+    stalled_ids: set[int] = field(default_factory=set)  # gave it up (stall.py): left out
 
     @property
     def vehicle_id(self) -> int:

@@ -45,14 +45,9 @@ REPRO = Path(__file__).parent / "chaos_released_on_target.toml"
 
 
 @pytest.mark.timeout(1500)
-@pytest.mark.xfail(
-    reason="product bug: a vehicle released while on its target idles there and blocks the "
-    "unit the target went to; central re-plans only while a target is pending",
-    strict=False,
-)
 def test_a_vehicle_released_on_its_target_does_not_block_it(tmp_path: Path) -> None:
     faults = [(20.0, "camera_bias", 1), (40.0, "battery_drain", 3), (60.0, "link_drop", 2)]
     plan = ChaosPlan(11, REPRO.read_text(), faults, [30.0], 90.0)
     run = run_chaos(plan, tmp_path / "runs", 900.0)
     print(f"\nreleased on its target: {run.figures()}")
-    assert run.verdict.lost == [], run.verdict.lost
+    run.check_lost()  # bug B: central gives a target up that its unit cannot get onto

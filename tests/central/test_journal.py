@@ -28,8 +28,14 @@ def fresh(mode: str = "auction") -> CentralNode:
 class Mission:
     """Central and the stand-in fleet, messages delivered each step; bids answered at once."""
 
-    def __init__(self, central: CentralNode, fleet: dict[int, FakeVehicle]) -> None:
+    def __init__(
+        self,
+        central: CentralNode,
+        fleet: dict[int, FakeVehicle],
+        targets: dict[str, tuple[float, float]] = TARGETS,
+    ) -> None:
         self.central, self.fleet, self.step_index = central, fleet, 0
+        self.targets = targets
         self.commands_seen: list[Any] = []
         for vid in fleet:
             central.on_alive(vid, True)
@@ -53,7 +59,7 @@ class Mission:
         for vehicle in self.fleet.values():
             vehicle.step()
         # the sim's camera frame of every tick: central's clock (its targets in the first)
-        seen = TARGETS if self.step_index == 1 else {}
+        seen = self.targets if self.step_index == 1 else {}
         self.deliver(self.central.handle(now_ns / 1e9, sighting(seen, now_ns)))
         for vehicle in self.fleet.values():
             self.deliver(self.central.handle(now_ns / 1e9, vehicle.state(now_ns)))

@@ -18,8 +18,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import pytest
-
 from central.journal import JOURNAL_NAME, Journal
 from messages.keys import Keys
 from messages.sim import Truth
@@ -43,20 +41,14 @@ class ChaosRun:
     verdict: Verdict
     wall_s: float
     run_dir: Path
-    parked: dict[str, int]  # lost targets with another vehicle stopped on them (a product bug)
+    parked: dict[str, int]  # lost targets with another vehicle stopped on them (bug B's sign)
 
     def check_lost(self) -> None:
-        """Every target done or reported failed. Targets lost to the known product bug (a
-        vehicle stopped on a target it lost blocks the unit the target went to: lost vehicle
-        released there, or landed there on a critical fault; central never reports them) make
-        the test an xfail that names them; any other lost target fails it."""
-        unexplained = [t for t in self.verdict.lost if t not in self.parked]
-        assert unexplained == [], f"targets neither done nor reported failed: {unexplained}"
-        if self.verdict.lost:
-            pytest.xfail(
-                "product bug: targets blocked by a stopped vehicle parked on them, never "
-                f"reported failed: {self.parked}"
-            )
+        """Every target done or reported failed (a vehicle parked on a lost one is named)."""
+        assert self.verdict.lost == [], (
+            f"targets neither done nor reported failed: {self.verdict.lost} "
+            f"(another vehicle parked on: {self.parked})"
+        )
 
     def figures(self) -> str:
         """One line of the run's figures, for the campaign's print."""
@@ -175,7 +167,9 @@ def run_chaos(plan: ChaosPlan, runs: Path, wall_timeout_s: float) -> ChaosRun:
     kill_events = [(t, "central killed") for t in plan.kill_central_at_s]
     (run_dir / "chaos-live.json").write_text(json.dumps(dataclasses.asdict(live)))  # to re-judge
     plans, reached = _journal(run_dir)
-    verdict = judge(fault_events + kill_events, summary, central_log, live, plans, reached)
+    truth = json.loads((run_dir / "verdict.json").read_text())["per_target"]
+    truly = {t for t, j in truth.items() if j["reached_s"] is not None}
+    verdict = judge(fault_events + kill_events, summary, central_log, live, plans, reached, truly)
     parked = parked_on(summary, json.loads((run_dir / "trace.json").read_text()))
     return ChaosRun(
         plan, launcher.returncode, stdout, summary, live, verdict, wall_s, run_dir, parked

@@ -6,15 +6,19 @@ sources other than the decision being judged wherever the run has one:
 
 - double assignment: no target, not yet reached, in two vehicles' plans at once. Plans are
   rebuilt from central's Assignments (summary.json, each stamped in sim time: a vehicle whose
-  bid was used has the newest route, empty if it has none) and its "targets [...] reassigned"
-  warnings (a vehicle lost, critical or not back after a restart: its plan is emptied); the
-  end is checked against central's journal.
+  bid was used has the newest route, empty if it has none), the plans it logs as it tells
+  them ("t=... s: vehicle N plan [...]": also a unit left out of a round, or one that gave a
+  target up for want of progress) and its "targets [...] reassigned" warnings (a vehicle
+  lost, critical or not back after a restart: its plan is emptied); the end is checked
+  against central's journal.
 - double visit: no target claimed by two vehicles (each agent's own visited_ids, heard live),
   and no target with two arrivals judged by the sim's truth (summary.json arrivals_s).
 - contacts: the sim's own counts (Truth: vehicle contacts and obstacle or edge collisions),
   taken live at the event's tick.
-- at the end: every target that appeared is reached (summary.json) or reported failed by
-  central ("target X left unassigned: why" in central.log).
+- at the end: every target that appeared is reached (summary.json: its assignee said so
+  and the sim's truth agreed; or the sim's own verdict, verdict.json: a vehicle truly was
+  there, as when one reaches it without knowing and is then landed on it) or reported
+  failed by central ("target X left unassigned: why" in central.log).
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 LOST = re.compile(r"t=(-?\d+\.\d) s: vehicle (\d+): (.+?); targets (\[.*?\]) reassigned")
+PLANNED = re.compile(r"t=(-?\d+\.\d+) s: vehicle (\d+) plan (\[.*?\])$", re.MULTILINE)
 UNASSIGNED = re.compile(r"target (\S+) left unassigned: (.+)$", re.MULTILINE)
 LOG_ROUNDING_S = 0.05  # central's warnings give sim time to 0.1 s: a loss may be that much early
 
@@ -108,6 +113,9 @@ def plan_changes(summary: dict[str, Any], central_log: str) -> list[tuple[float,
         # (central/decide.py: a plan command to each of them); the others keep theirs
         for vehicle in sorted({*assignment["bids"], *routes}, key=int):
             changes.append((t_s, 1, int(vehicle), list(routes.get(vehicle, ()))))
+    for match in PLANNED.finditer(central_log):
+        plan = [t.strip(" '") for t in match.group(3).strip("[]").split(",") if t.strip()]
+        changes.append((float(match.group(1)), 1, int(match.group(2)), plan))
     for match in LOST.finditer(central_log):
         changes.append((float(match.group(1)) - LOG_ROUNDING_S, 0, int(match.group(2)), []))
     changes.sort(key=lambda c: (c[0], c[1]))
@@ -205,6 +213,7 @@ def judge(
     live: Live,
     journal_plans: dict[int, list[str]],
     journal_reached: set[str],
+    truth_reached: set[str] | None = None,
 ) -> Verdict:
     """The verdict of a run: one window per event that happened (its sim time reached), and
     the end. events: (sim time s, what) of every fault and kill of central."""
@@ -222,9 +231,9 @@ def judge(
     final = _window(summary["sim_time_s"], "end", changes, reached, summary, live, end)
     failed = {m.group(1): m.group(2) for m in UNASSIGNED.finditer(central_log)}
     appeared = [t["target_id"] for t in summary["targets"] if t["appeared_s"] is not None]
-    done = [t for t in appeared if t in reached]
-    failed = {t: why for t, why in failed.items() if t in appeared and t not in reached}
-    lost = [t for t in appeared if t not in reached and t not in failed]
+    done = [t for t in appeared if t in reached or t in (truth_reached or set())]
+    failed = {t: why for t, why in failed.items() if t in appeared and t not in done}
+    lost = [t for t in appeared if t not in done and t not in failed]
     holders: dict[str, list[int]] = {}
     for vehicle, plan in journal_plans.items():
         for target in plan:

@@ -82,6 +82,27 @@ def test_a_target_passed_from_one_unit_to_another_in_one_decision_is_no_double()
     assert verdict.ok, verdict
 
 
+def test_a_plan_central_logged_as_it_told_it_counts_as_taken_back() -> None:
+    """A unit that gave A up (no progress) is told its shortened plan outside any round's
+    bids: its logged plan takes A out before A goes to the other unit at the same tick."""
+    summary = _summary(
+        [_assignment(2.0, {1: ["A"], 2: ["B"]}), _assignment(10.0, {2: ["B", "A"]})],
+        {"A": 30.0, "B": 20.0},
+    )
+    told = "2026-01-01 INFO zenswarm.central: t=10.000 s: vehicle 1 plan []\n"
+    verdict = judge([(15.0, "y")], summary, told, _live([15.0]), {}, set())
+    assert verdict.ok, verdict
+    other = told.replace("vehicle 1 plan []", "vehicle 1 plan ['A']")  # told it keeps A
+    assert not judge([(15.0, "y")], summary, other, _live([15.0]), {}, set()).ok
+
+
+def test_a_target_the_sim_saw_reached_is_done_though_nobody_claimed_it() -> None:
+    summary = _summary([_assignment(2.0, {1: ["A"], 2: ["B"]})], {"B": 20.0})
+    assert judge([], summary, "", _live([]), {}, set()).lost == ["A"]
+    verdict = judge([], summary, "", _live([]), {}, set(), truth_reached={"A"})
+    assert verdict.lost == [] and verdict.done == ["A", "B"]
+
+
 def test_double_claims_contacts_and_lost_targets_are_seen() -> None:
     summary = _summary([_assignment(2.0, {1: ["A"]})], {"A": 30.0})
     live = _live([5.0, 40.0], contacts_at=35.0)

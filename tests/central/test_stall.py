@@ -1,0 +1,143 @@
+"""A unit that makes no progress on its target gives it up (central/stall.py): the chaos
+campaign's bug B, a vehicle circling a target that another one stands on, at node level."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import pytest
+
+from central.config import CentralConfig
+from central.node import CentralNode
+from messages.central import Assignment
+from messages.command import Release
+from messages.keys import Keys
+from messages.vehicle import Mode, VehicleState
+from tests.central.fleet_double import FakeVehicle
+from tests.central.test_journal import Mission
+
+KEYS = Keys("t")
+STEP_S = 0.5  # the Mission's step of sim time
+STALL_S = 12.0  # CentralConfig's default
+
+
+@dataclass
+class Circling(FakeVehicle):
+    """Reaches nothing in `unreachable`: it circles there with its remaining path at
+    `remaining_m` (shrinking by `creep_m` a step); anything else it reaches in one step."""
+
+    unreachable: tuple[str, ...] = ()
+    remaining_m: float = 0.3
+    creep_m: float = 0.0
+
+    def step(self) -> None:
+        if self.mode is Mode.GOING and self.route and self.route[0][0] in self.unreachable:
+            self.remaining_m = max(0.0, self.remaining_m - self.creep_m)
+            return
+        super().step()
+
+    def state(self, stamp_ns: int) -> VehicleState:
+        base = super().state(stamp_ns)
+        return VehicleState(
+            **{f: getattr(base, f) for f in base.__struct_fields__ if f != "path_remaining_m"},
+            path_remaining_m=self.remaining_m if self.route else 0.0,
+        )
+
+
+class Watch(Mission):
+    """The Mission of test_journal.py, keeping every Assignment central answers with."""
+
+    def __init__(self, central: CentralNode, fleet: dict[int, FakeVehicle], targets: Any) -> None:
+        super().__init__(central, fleet, targets)
+        self.assignments: list[Assignment] = []
+        handle = central.handle
+
+        def handle_and_keep(now_s: float, message: Any) -> list[tuple[str, Any]]:
+            out = handle(now_s, message)
+            self.assignments += [m for _k, m in out if isinstance(m, Assignment)]
+            return out
+
+        central.handle = handle_and_keep  # type: ignore[method-assign]
+
+
+def central(mode: str) -> CentralNode:
+    return CentralNode(CentralConfig(mode=mode), KEYS)  # type: ignore[arg-type]
+
+
+def holder(mission: Mission, target_id: str) -> list[int]:
+    return list(mission.central.targets[target_id].vehicle_ids)
+
+
+@pytest.mark.parametrize("mode", ["closest", "auction"])
+def test_a_unit_circling_its_target_gives_it_to_one_that_can_reach_it(mode: str) -> None:
+    """Vehicle 1 is nearest B (its bid wins) but cannot get onto it; after stall_s of sim
+    time without progress it is released from B, which goes to vehicle 2 although 1 still
+    bids lower, and 2 reaches it."""
+    fleet: dict[int, FakeVehicle] = {
+        1: Circling(1, 0.0, 0.0, unreachable=("B",)),
+        2: FakeVehicle(2, 3.0, 0.0),
+    }
+    mission = Watch(central(mode), fleet, {"B": (0.5, 0.0)})
+    for _ in range(4):
+        mission.step()
+    assert holder(mission, "B") == [1]
+    stall_steps = math.ceil(STALL_S / STEP_S)
+    for _ in range(stall_steps - 6):
+        mission.step()
+    assert holder(mission, "B") == [1], "given up before stall_s"
+    for _ in range(12):
+        mission.step()
+    assert "B" in fleet[2].visited
+    assert "B" not in fleet[1].visited
+    assert any(isinstance(m, Release) and m.vehicle_id == 1 for m in mission.commands_seen)
+    assert any("no progress toward B" in w for w in mission.central.board.warnings)
+    later = [a for a in mission.assignments if a.routes.get(2) and "B" in a.routes[2]]
+    assert later, [(a.routes, a.bids) for a in mission.assignments]
+    # vehicle 1 was left out of the round that gave B away, or bid lower and lost
+    assert all(1 not in a.bids or a.bids[1].path_length_m < a.bids[2].path_length_m for a in later)
+
+
+def test_a_unit_that_creeps_forward_keeps_its_target() -> None:
+    """Progress (0.15 m every step of 0.5 s, above stall_progress_m = 0.1 m) is no stall."""
+    fleet: dict[int, FakeVehicle] = {
+        1: Circling(1, 0.0, 0.0, unreachable=("B",), remaining_m=20.0, creep_m=0.15),
+        2: FakeVehicle(2, 3.0, 0.0),
+    }
+    mission = Watch(central("closest"), fleet, {"B": (0.5, 0.0)})
+    for _ in range(3 * math.ceil(STALL_S / STEP_S)):
+        mission.step()
+    assert holder(mission, "B") == [1]
+    assert not any(isinstance(m, Release) for m in mission.commands_seen)
+
+
+def test_a_target_only_the_stalled_unit_can_take_is_reported_and_retried() -> None:
+    """With no other unit, B is left unassigned (reported, so never silently lost) for one
+    round, then put up again to all: vehicle 1 gets it back."""
+    fleet: dict[int, FakeVehicle] = {1: Circling(1, 0.0, 0.0, unreachable=("B",))}
+    mission = Watch(central("closest"), fleet, {"B": (0.5, 0.0)})
+    given_back = []
+    for _ in range(3 * math.ceil(STALL_S / STEP_S)):
+        mission.step()
+        given_back.append(holder(mission, "B"))
+    assert [] in given_back, "B was never taken back"
+    released_at = given_back.index([])
+    assert [1] in given_back[released_at:], "B was never put up again"
+
+
+def test_a_target_two_units_gave_up_is_reported_failed(caplog: pytest.LogCaptureFixture) -> None:
+    """Neither unit can get onto B (a vehicle landed on it, say): after the second gives it
+    up it is reported "left unassigned" (what the operator and the chaos judge read as
+    failed), not cycled between them in silence."""
+    fleet: dict[int, FakeVehicle] = {
+        v: Circling(v, 0.0, float(v), unreachable=("B",)) for v in (1, 2)
+    }
+    mission = Watch(central("closest"), fleet, {"B": (0.5, 0.0)})
+    with caplog.at_level("INFO", logger="zenswarm.central"):
+        for _ in range(3 * math.ceil(STALL_S / STEP_S)):
+            mission.step()
+    reports = [r.getMessage() for r in caplog.records if "B left unassigned" in r.getMessage()]
+    assert reports and "2 units made no progress" in reports[0]
+    gave_up = [w for w in mission.central.board.warnings if "no progress toward B" in w]
+    assert {w.split("vehicle ")[1].split(" ")[0] for w in gave_up} == {"1", "2"}
