@@ -31,6 +31,10 @@ _LOG = logging.getLogger("zenswarm.central")
 # unit can reach it) and retried by all stall_s later: something other than one unit's way
 # in (a vehicle landed on it) is likely, and the operator hears of it within 2 x stall_s
 GIVE_UPS_REPORTED = 2
+# the remaining path grew by more than this: a new path (a replan around something found, or
+# the first path of a leg, whose states may still carry the last leg's end for a tick or
+# two), measured afresh; a unit circling a target it cannot get onto varies by a body's width
+NEW_PATH_M = 1.0
 
 
 @dataclass
@@ -58,7 +62,9 @@ class StallWatch:
                 continue
             remaining_m = record.state.path_remaining_m
             best = self._best.get(vehicle_id)
-            if best is None or best.target_id != target_id:
+            if best is None or best.target_id != target_id or (
+                remaining_m > best.remaining_m + NEW_PATH_M
+            ):
                 self._best[vehicle_id] = _Best(target_id, remaining_m, now_s)
             elif remaining_m <= best.remaining_m - self.progress_m:
                 best.remaining_m, best.since_s = remaining_m, now_s

@@ -8,7 +8,10 @@ the map's edge (the sim's true contacts, checked at every physics sub-step).
 
 from __future__ import annotations
 
+import bisect
 import math
+import re
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -21,6 +24,27 @@ from messages.sim import Truth
 from messages.vehicle import Health, Mode, PathPlan, VehicleState
 
 NS = 1e9
+HISTORY_TICKS = 400  # truth kept to judge a late message at its own stamp (20 s at 20 Hz)
+FINAL_MARGIN_S = 1.0  # the final estimate error: of the newest state this much before the end
+_EVENT_TIME = re.compile(r"\s*(-?\d+\.\d+) s  ")
+# events of one instant from several publishers, in one order whatever their arrival: the
+# sim's truth first, then central's decisions, the vehicles' arrivals, targets reached, health
+_EVENT_RANKS = (("appears", 0), ("CONTACT", 0), ("CRASH", 0), (" at target ", 2), (" reached", 3))
+
+
+def _event_key(indexed: tuple[int, str]) -> tuple[float, int, str, int]:
+    index, text = indexed
+    match = _EVENT_TIME.match(text)
+    t_s = float(match.group(1)) if match else math.inf
+    if " health " in text:
+        return (t_s, 4, text, index)
+    rank = next((r for word, r in _EVENT_RANKS if word in text), 1)
+    return (t_s, rank, text if rank >= 2 else "", index)  # one publisher's: as they came
+
+
+def ordered_events(events: list[str]) -> list[str]:
+    """The run's events by sim time, those of one instant in a fixed order (see above)."""
+    return [text for _i, text in sorted(enumerate(events), key=_event_key)]
 
 
 @dataclass
@@ -78,6 +102,11 @@ class RunMonitor:
         self.sim_timing: dict[int, dict[str, Any]] = {}
         self.agent_timing: dict[int, dict[str, Any]] = {}
         self.overloaded: set[int] = set()
+        # messages are judged at their own stamps, not at the newest truth heard (in lockstep
+        # the same seed then gives the same summary, whatever the threads' timing)
+        self._history_ns: deque[int] = deque(maxlen=HISTORY_TICKS)
+        self._history: dict[int, tuple[dict[int, tuple[float, float]], dict[int, float]]] = {}
+        self._state_errors: dict[int, deque[tuple[int, float]]] = {}
 
     @property
     def sim_time_s(self) -> float:
@@ -136,6 +165,13 @@ class RunMonitor:
                     math.hypot(pose.x_m - before.x_m, pose.y_m - before.y_m)
                 )
         self.truth = truth
+        if len(self._history_ns) == HISTORY_TICKS:
+            self._history.pop(self._history_ns[0], None)
+        self._history_ns.append(truth.sim_time_ns)
+        self._history[truth.sim_time_ns] = (
+            {p.vehicle_id: (p.x_m, p.y_m) for p in truth.vehicles},
+            dict(self.travelled_m),
+        )
         for timing in truth.timing:
             self.sim_timing[timing.vehicle_id] = msgspec.to_builtins(timing)
         self._on_contacts(truth)
@@ -201,7 +237,10 @@ class RunMonitor:
         )
         if self.truth is None:
             return
-        pose = next((p for p in self.truth.vehicles if p.vehicle_id == state.vehicle_id), None)
+        pose = self._at(state.header.stamp_ns)[0].get(state.vehicle_id)
+        if pose is not None:
+            errors = self._state_errors.setdefault(state.vehicle_id, deque(maxlen=HISTORY_TICKS))
+            errors.append((state.header.stamp_ns, math.dist(pose, (state.x_m, state.y_m))))
         for target_id in state.visited_ids:
             progress = self.targets.get(target_id)
             if (
@@ -211,8 +250,8 @@ class RunMonitor:
                 or state.vehicle_id in progress.arrivals_s
             ):
                 continue
-            goal_x, goal_y = progress.slots_xy.get(state.vehicle_id, (progress.x_m, progress.y_m))
-            self._arrive(progress, state, math.hypot(pose.x_m - goal_x, pose.y_m - goal_y))
+            goal_xy = progress.slots_xy.get(state.vehicle_id, (progress.x_m, progress.y_m))
+            self._arrive(progress, state, math.dist(pose, goal_xy))
 
     def _arrive(self, progress: TargetProgress, state: VehicleState, error_m: float) -> None:
         arrived_s = state.header.stamp_ns / NS
@@ -225,8 +264,9 @@ class RunMonitor:
         if len(progress.arrivals_s) == len(progress.vehicle_ids):
             progress.reached_s = max(progress.arrivals_s.values())
             progress.reach_error_m = max(progress.arrival_errors_m.values())
+            travelled = self._at(state.header.stamp_ns)[1]
             progress.travelled_m = (
-                self.travelled_m[progress.vehicle_id] - progress.distance_at_assignment_m
+                travelled.get(progress.vehicle_id, 0.0) - progress.distance_at_assignment_m
             )
             self.events.append(f"{progress.reached_s:6.2f} s  target {progress.target_id} reached")
 
@@ -244,7 +284,8 @@ class RunMonitor:
                 if progress.vehicle_ids != units:
                     progress.vehicle_ids = units
                     progress.vehicle_id = units[0]
-                    progress.distance_at_assignment_m = self.travelled_m.get(units[0], 0.0)
+                    travelled = self._at(assignment.header.stamp_ns)[1]
+                    progress.distance_at_assignment_m = travelled.get(units[0], 0.0)
                 progress.scheduled_s = {v: t / NS for v, t in assignment.arrivals_ns.items()}
                 progress.slots_xy = {
                     v: xy for v, xy in assignment.slots_xy.items() if v in progress.vehicle_ids
@@ -257,9 +298,28 @@ class RunMonitor:
             }
             first.path_length_m = first.bids_m.get(first.vehicle_id)
         self.events.append(
-            f"{self.sim_time_s:6.2f} s  {assignment.method}: "
+            f"{assignment.header.stamp_ns / NS:6.2f} s  {assignment.method}: "
             + ", ".join(f"{v}->{'/'.join(r)}" for v, r in sorted(routes.items()))
         )
+
+    def _at(self, stamp_ns: int) -> tuple[dict[int, tuple[float, float]], dict[int, float]]:
+        """True positions and distances travelled at the newest truth at or before stamp_ns
+        (the oldest kept, or the newest heard, when there is none so old or so new)."""
+        stamps = self._history_ns
+        if not stamps:
+            return {}, dict(self.travelled_m)
+        index = bisect.bisect_right(stamps, stamp_ns) - 1
+        return self._history[stamps[max(index, 0)]]
+
+    def _final_error(self, vehicle_id: int) -> float | None:
+        """The estimate error of the newest state stamped FINAL_MARGIN_S before the end: one
+        that every run has heard by then (the very last may or may not have arrived)."""
+        errors = self._state_errors.get(vehicle_id)
+        if not errors:
+            return None
+        until_ns = self.truth.sim_time_ns - int(FINAL_MARGIN_S * NS) if self.truth else 0
+        earlier = [e for stamp, e in errors if stamp <= until_ns]
+        return earlier[-1] if earlier else errors[-1][1]
 
     # -- verdict ---------------------------------------------------------------------------
     def reached(self) -> list[TargetProgress]:
@@ -345,13 +405,7 @@ class RunMonitor:
         }
 
     def summary(self) -> dict[str, Any]:
-        final_errors: dict[int, float | None] = {}
-        truth_poses = {p.vehicle_id: p for p in self.truth.vehicles} if self.truth else {}
-        for vehicle in self.scenario.vehicles:
-            state, pose = self.states.get(vehicle.id), truth_poses.get(vehicle.id)
-            final_errors[vehicle.id] = (
-                math.hypot(state.x_m - pose.x_m, state.y_m - pose.y_m) if state and pose else None
-            )
+        final_errors = {v.id: self._final_error(v.id) for v in self.scenario.vehicles}
         return {
             "scenario": self.scenario.name,
             "success": self.success,
@@ -375,9 +429,9 @@ class RunMonitor:
                 }
                 for v in self.scenario.vehicles
             ],
-            "events": self.events,
+            "events": ordered_events(self.events),
             "assignments": [msgspec.to_builtins(a) for a in self.assignments],
-            "health_events": self.health_events,
+            "health_events": sorted(self.health_events, key=lambda e: (e["t_s"], e["vehicle_id"])),
             "commands": self.command_counts(),
             "realtime": self.realtime(),
         }

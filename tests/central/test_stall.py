@@ -141,3 +141,22 @@ def test_a_target_two_units_gave_up_is_reported_failed(caplog: pytest.LogCapture
     assert reports and "2 units made no progress" in reports[0]
     gave_up = [w for w in mission.central.board.warnings if "no progress toward B" in w]
     assert {w.split("vehicle ")[1].split(" ")[0] for w in gave_up} == {"1", "2"}
+
+
+def test_a_new_longer_path_is_measured_afresh() -> None:
+    """A leg whose first states still carry the last leg's end (0.03 m left), then its own
+    path (3 m) driven at 0.05 m a step: progress all along, no give-up."""
+    fleet: dict[int, FakeVehicle] = {
+        1: Circling(1, 0.0, 0.0, unreachable=("B",), remaining_m=0.03, creep_m=0.0),
+        2: FakeVehicle(2, 9.0, 0.0),
+    }
+    mission = Watch(central("closest"), fleet, {"B": (0.5, 0.0)})
+    circling = fleet[1]
+    assert isinstance(circling, Circling)
+    for _ in range(4):
+        mission.step()
+    circling.remaining_m, circling.creep_m = 3.0, 0.05
+    for _ in range(2 * math.ceil(STALL_S / STEP_S)):
+        mission.step()
+    assert holder(mission, "B") == [1]
+    assert not any("no progress" in w for w in mission.central.board.warnings)
