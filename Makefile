@@ -37,8 +37,11 @@ typecheck: $(STAMP_DEV)
 unit: $(STAMP_DEV)
 	$(BIN)/python -m pytest -q -m "not integration"
 
+# Two phases (tests/conftest.py): two workers for what is judged in sim time, then the tests
+# that run against the wall clock alone.
 test: lint typecheck $(STAMP_DEV)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not campaign and not realtime"
+	$(BIN)/python -m pytest -q -m "realtime and not campaign"
 
 # Repeated runs (N trials, N seeds, chaos, soak) that print their figures: tests/campaign/.
 # `make test` runs one short instance of each; these take tens of minutes.

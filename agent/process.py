@@ -106,11 +106,12 @@ class StepGate:
     """When the agent steps, so that a step's inbox does not depend on thread timing.
 
     Everything that arrives waits for the next Sensors; in lockstep those Sensors name central's
-    newest command to this vehicle and BidRequest (central_seqs), and the step waits until they
-    are here too (zenoh-python hands each subscriber's samples over on a thread of its own, so
-    the sim's Sensors can overtake central's command though central sent it first), at most
-    WAIT_FOR_CENTRAL_S of wall time. With the link stopped (failsafe) nothing waits. It also
-    keeps the header.seq of the newest reports published, for the actuation (report_seqs)."""
+    newest command to this vehicle and BidRequest (central_seqs) and the neighbours' newest
+    Intents (intent_seqs), and the step waits until they are here too (zenoh-python hands
+    each subscriber's samples over on a thread of its own, so the sim's Sensors can overtake
+    central's command though central sent it first), at most WAIT_FOR_CENTRAL_S of wall time.
+    With the link stopped (failsafe) nothing waits. It also keeps the header.seq of the newest
+    reports and Intent published, for the actuation (report_seqs, intent_seq)."""
 
     held: list[Inbound] = field(default_factory=list)
     command_seq: int = -1  # newest seen from central
@@ -118,6 +119,7 @@ class StepGate:
     camera_seq: int = -1  # newest CameraFrame seen (the sim names the one due in its Sensors)
     waiting_since: float | None = None
     published: dict[type, int] = field(default_factory=dict)
+    intent_seqs: dict[int, int] = field(default_factory=dict)  # newest heard, by neighbour
 
     def offer(self, items: list[Inbound], now_wall_s: float, link_stopped: bool) -> list[Inbound]:
         """The inbox of a step to run now, as it arrived (empty: not yet)."""
@@ -130,6 +132,9 @@ class StepGate:
                 self.command_seq = max(self.command_seq, message.header.seq)
             elif isinstance(message, CameraFrame):
                 self.camera_seq = max(self.camera_seq, message.header.seq)
+            elif isinstance(message, Intent):
+                heard = self.intent_seqs.get(message.vehicle_id, -1)
+                self.intent_seqs[message.vehicle_id] = max(heard, message.header.seq)
             self.held.append(item)
         reading = next((i.message for i in self.held if isinstance(i.message, Sensors)), None)
         if not link_stopped:
@@ -141,16 +146,21 @@ class StepGate:
                 and self.bid_request_seq >= bid_request_seq
                 and self.camera_seq >= reading.camera_seq
             )
-            if not here:
-                self.waiting_since = self.waiting_since or now_wall_s
+            neighbours = all(
+                self.intent_seqs.get(v, -1) >= seq for v, seq in reading.intent_seqs.items()
+            )
+            if not (here and neighbours):
+                if self.waiting_since is None:
+                    self.waiting_since = now_wall_s
                 if now_wall_s - self.waiting_since < WAIT_FOR_CENTRAL_S:
                     return []
-                _LOG.warning("tick %d: central's messages did not come", reading.tick)
+                what = "central's messages" if not here else "the neighbours' Intents"
+                _LOG.warning("tick %d: %s did not come", reading.tick, what)
         inbox, self.held, self.waiting_since = self.held, [], None
         return inbox
 
     def note_published(self, message: Any) -> None:
-        if isinstance(message, VehicleState | Bid | Health):
+        if isinstance(message, VehicleState | Bid | Health | Intent):
             self.published[type(message)] = message.header.seq
 
     def report_seqs(self) -> tuple[int, int, int]:
@@ -307,7 +317,11 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
             for key, message in node.step([item.message for item in inbox]):
                 if isinstance(message, Actuation):
                     _spin(args.tick_load_ms / 1e3)
-                    link.write(msgspec.structs.replace(message, report_seqs=gate.report_seqs()))
+                    seqs = gate.report_seqs()
+                    intent_seq = gate.published.get(Intent, -1)
+                    link.write(
+                        msgspec.structs.replace(message, report_seqs=seqs, intent_seq=intent_seq)
+                    )
                     node.deadlines.sent(time.monotonic(), message.tick)
                 else:
                     gate.note_published(message)

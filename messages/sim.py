@@ -104,6 +104,9 @@ class Sensors(msgspec.Struct, frozen=True, kw_only=True):
         for them before stepping, so a step's inbox does not depend on thread timing.
     camera_seq: header.seq of the newest CameraFrame the sim published before these Sensors
         (-1: none); the agent waits for it likewise.
+    intent_seqs: in lockstep, vehicle id -> header.seq of the newest Intent that vehicle had
+        published when it answered the previous tick (Actuation.intent_seq); the agent waits
+        for its neighbours' before stepping, so what it avoids does not depend on thread timing.
     """
 
     header: Header
@@ -123,6 +126,7 @@ class Sensors(msgspec.Struct, frozen=True, kw_only=True):
     range_hits_xyz: tuple[Point3, ...] = ()
     central_seqs: tuple[Tick, Tick] = (-1, -1)
     camera_seq: Tick = -1
+    intent_seqs: dict[VehicleId, Tick] = msgspec.field(default_factory=dict)
     # the tick of the actuation the vehicle ran on over the tick that ended here (None: not
     # known, e.g. an autopilot; -1: none, its watchdog had stopped the motors): an agent
     # whose own newest answer is not the one in force knows the reading is not its doing
@@ -138,6 +142,8 @@ class Actuation(msgspec.Struct, frozen=True, kw_only=True):
     report_seqs: header.seq of the newest VehicleState, Bid and Health this agent published
         before this actuation (-1: none yet). In lockstep the sim hands them to central in its
         TickBarrier, so that central waits for them before it handles the tick.
+    intent_seq: header.seq of the newest Intent it published before this actuation (-1:
+        none); in lockstep the sim names it to the neighbours (Sensors.intent_seqs).
     """
 
     header: Header
@@ -147,6 +153,7 @@ class Actuation(msgspec.Struct, frozen=True, kw_only=True):
     duty_right: FiniteFloat
     rotor_speeds_radps: tuple[FiniteFloat, ...] = ()
     report_seqs: tuple[Tick, Tick, Tick] = (-1, -1, -1)
+    intent_seq: Tick = -1
 
 
 class Fix(msgspec.Struct, frozen=True, kw_only=True):

@@ -15,7 +15,7 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import msgspec
@@ -203,6 +203,7 @@ def _run(
         if node.lockstep:
             answers, late = _collect_lockstep(shell, node, peers, timing)
             node.late_ticks += late
+            sync.answered(answers)
             if peers.central:
                 node.late_ticks += _wait_for_central(shell, node, peers, sync, answers)
             else:
@@ -259,6 +260,7 @@ class CentralSync:
 
     camera_seq: int = -1
     answer: TickAnswer | None = None
+    intent_seqs: dict[int, int] = field(default_factory=dict)  # the agents' newest Intents
 
     def outgoing(self, message: Any) -> Any:
         """A sim output as published: Sensors carry central's newest seqs for the vehicle."""
@@ -269,8 +271,19 @@ class CentralSync:
             if self.answer is not None:
                 command_seq = self.answer.command_seqs.get(message.vehicle_id, -1)
                 seqs = (command_seq, self.answer.bid_request_seq)
-            return msgspec.structs.replace(message, central_seqs=seqs, camera_seq=self.camera_seq)
+            return msgspec.structs.replace(
+                message,
+                central_seqs=seqs,
+                camera_seq=self.camera_seq,
+                intent_seqs={v: q for v, q in self.intent_seqs.items() if v != message.vehicle_id},
+            )
         return message
+
+    def answered(self, answers: dict[int, Actuation]) -> None:
+        """Lockstep: the Intents the agents had published when they answered this tick."""
+        for vehicle_id, actuation in answers.items():
+            if actuation.intent_seq >= 0:
+                self.intent_seqs[vehicle_id] = actuation.intent_seq
 
 
 def _wait_for_central(

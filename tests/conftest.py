@@ -1,0 +1,45 @@
+"""The suite's two phases (`make test`): most tests run on two workers (pytest-xdist, one
+per core, a whole file to a worker), then the tests that run against the wall clock run
+alone, one at a time, marked `realtime` here by file: real-time swarms and MAVLink links,
+whose deadlines another worker's load would make them miss (a late tick is what they judge,
+so it must be theirs). Lockstep and batch runs are judged in sim time and do not care."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+TESTS = Path(__file__).parent
+REALTIME_FILES = frozenset(
+    {
+        "agent/test_autopilot_agent.py",
+        "agent/test_autopilot_ground.py",
+        "agent/test_late_ticks.py",
+        "agent/test_mavlink_link.py",
+        "deploy/test_service_start.py",
+        "deploy/test_vehicle_router.py",
+        "integration/test_autopilot_link.py",
+        "integration/test_mavlink_up.py",
+        "integration/test_operator.py",
+        "integration/test_partition.py",
+        "integration/test_realtime_health.py",
+        "integration/test_robustness.py",
+        "integration/test_security.py",
+        "integration/test_shutdown.py",
+        "integration/test_sitl.py",
+        "integration/test_supervision.py",
+        "sim/test_autopilot.py",
+        "sim/test_autopilot_flight.py",
+        "sim/test_autopilot_signing.py",
+        "sim/test_launcher_mavlink.py",
+    }
+)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        path = Path(str(item.fspath))
+        if path.is_relative_to(TESTS) and path.relative_to(TESTS).as_posix() in REALTIME_FILES:
+            item.add_marker(pytest.mark.realtime)
+

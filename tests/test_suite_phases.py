@@ -1,0 +1,24 @@
+"""The realtime phase of `make test` (tests/conftest.py) names files that exist, and marks
+their tests: a renamed file would silently move its wall-clock tests onto two workers."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.conftest import REALTIME_FILES, TESTS
+
+
+def test_every_realtime_file_exists() -> None:
+    missing = sorted(f for f in REALTIME_FILES if not (TESTS / f).is_file())
+    assert missing == [], f"REALTIME_FILES names files that are gone: {missing}"
+
+
+def test_realtime_files_are_marked(request: pytest.FixtureRequest) -> None:
+    items = request.session.items
+    marked = {
+        str(item.path.relative_to(TESTS).as_posix())
+        for item in items
+        if item.get_closest_marker("realtime") is not None
+    }
+    collected = {str(item.path.relative_to(TESTS).as_posix()) for item in items}
+    assert marked == REALTIME_FILES & collected
