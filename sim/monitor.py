@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import bisect
 import math
-import re
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
@@ -22,31 +21,11 @@ from messages.command import FollowRoute, GoTo, Hold, Land, Release
 from messages.scenario import Scenario
 from messages.sim import Truth
 from messages.vehicle import Health, Mode, PathPlan, VehicleState
+from sim.event_order import ordered_events
 
 NS = 1e9
 HISTORY_TICKS = 400  # truth kept to judge a late message at its own stamp (20 s at 20 Hz)
 FINAL_MARGIN_S = 1.0  # the final estimate error: of the newest state this much before the end
-_EVENT_TIME = re.compile(r"\s*(-?\d+\.\d+) s  ")
-# events of one instant from several publishers, in one order whatever their arrival: the
-# sim's truth first, then central's decisions, the vehicles' arrivals, targets reached, health
-_EVENT_RANKS = (("appears", 0), ("CONTACT", 0), ("CRASH", 0), (" at target ", 2), (" reached", 3))
-
-
-def _event_key(indexed: tuple[int, str]) -> tuple[float, int, str, int]:
-    index, text = indexed
-    match = _EVENT_TIME.match(text)
-    t_s = float(match.group(1)) if match else math.inf
-    if " health " in text:
-        return (t_s, 4, text, index)
-    rank = next((r for word, r in _EVENT_RANKS if word in text), 1)
-    return (t_s, rank, text if rank >= 2 else "", index)  # one publisher's: as they came
-
-
-def ordered_events(events: list[str]) -> list[str]:
-    """The run's events by sim time, those of one instant in a fixed order (see above)."""
-    return [text for _i, text in sorted(enumerate(events), key=_event_key)]
-
-
 @dataclass
 class TargetProgress:
     target_id: str
@@ -107,6 +86,7 @@ class RunMonitor:
         self._history_ns: deque[int] = deque(maxlen=HISTORY_TICKS)
         self._history: dict[int, tuple[dict[int, tuple[float, float]], dict[int, float]]] = {}
         self._state_errors: dict[int, deque[tuple[int, float]]] = {}
+        self._ahead: list[VehicleState | Assignment] = []  # stamped after the newest truth
 
     @property
     def sim_time_s(self) -> float:
@@ -147,12 +127,29 @@ class RunMonitor:
             )
         elif isinstance(message, Truth):
             self._on_truth(message)
-        elif isinstance(message, VehicleState):
-            self._on_state(message)
-        elif isinstance(message, Assignment):
-            self._on_assignment(message)
+            self._judge_ahead()
+        elif isinstance(message, VehicleState | Assignment):
+            if self.truth is not None and message.header.stamp_ns > self.truth.sim_time_ns:
+                self._ahead.append(message)  # judged when the truth of its stamp is here
+            else:
+                self._judge(message)
         elif isinstance(message, GoTo | FollowRoute | Release | Hold | Land):
             self.commands_seen.setdefault((message.vehicle_id, message.command_id), self.sim_time_s)
+
+    def _judge(self, message: VehicleState | Assignment) -> None:
+        if isinstance(message, VehicleState):
+            self._on_state(message)
+        else:
+            self._on_assignment(message)
+
+    def _judge_ahead(self, everything: bool = False) -> None:
+        """The states and assignments that came before the truth of their stamp, in the
+        order they came, once it is here (everything: at the end, whatever is left)."""
+        now_ns = self.truth.sim_time_ns if self.truth else 0
+        due = [m for m in self._ahead if everything or m.header.stamp_ns <= now_ns]
+        self._ahead = [m for m in self._ahead if m not in due]
+        for message in due:
+            self._judge(message)
 
     def _on_truth(self, truth: Truth) -> None:
         if self.truth is not None and truth.tick <= self.truth.tick:
@@ -405,6 +402,7 @@ class RunMonitor:
         }
 
     def summary(self) -> dict[str, Any]:
+        self._judge_ahead(everything=True)
         final_errors = {v.id: self._final_error(v.id) for v in self.scenario.vehicles}
         return {
             "scenario": self.scenario.name,
