@@ -20,7 +20,8 @@ class SimConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields
     lockstep_timeout_s: wall time a lockstep tick waits for late agents before going on.
     central_timeout_s: wall time a lockstep tick waits for central's answer (its decisions)
         before going on; a central that is gone is not waited for.
-    startup_timeout_s: wall time to wait for every agent and central before the first tick.
+    startup_timeout_s: real time: wall time to wait for every agent and central before the
+        first tick (lockstep waits for them all).
     realtime_speed: sim seconds per wall second in real-time mode.
     actuation_timeout_s: a vehicle whose commands stop for this long stops its motors.
     """

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import sys
 import threading
 import time
@@ -50,6 +51,7 @@ from sim.timing import TickTiming
 from sim.verdict import Referee, VerdictFile
 
 _LOG = logging.getLogger("zenswarm.sim")
+PEERS_SAID_EVERY_S = 10.0  # who is still missing at startup, this often (wall s)
 
 
 class AlivePeers:
@@ -156,7 +158,11 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     try:
         expected = {v.id for v in scenario.vehicles}
         if not (args.mavlink and args.sitl):
-            _wait_for_peers(shell, peers, expected, config.startup_timeout_s)
+            # lockstep waits for them all: a run started without some would not be the
+            # scenario's (a first start compiles the allocators and can take a minute under
+            # load); the launcher's wall limit and its watch on dead children bound the wait
+            timeout_s = math.inf if node.lockstep and not args.mavlink else config.startup_timeout_s
+            _wait_for_peers(shell, peers, expected, timeout_s)
         if args.mavlink:
             limit_s = None if args.sitl else scenario.success.time_limit_s
             run_mavlink(shell, node, args, limit_s, verdict.observe)
@@ -171,11 +177,16 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
 
 
 def _wait_for_peers(shell: Shell, peers: AlivePeers, expected: set[int], timeout_s: float) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not shell.stop.is_set() and time.monotonic() < deadline:
+    started = time.monotonic()
+    said = started
+    while not shell.stop.is_set() and time.monotonic() - started < timeout_s:
         if expected <= peers.live_agents() and peers.central:
             _LOG.info("all %d agents and central are up: starting", len(expected))
             return
+        if time.monotonic() - said >= PEERS_SAID_EVERY_S:
+            said = time.monotonic()
+            missing = sorted(expected - peers.live_agents())
+            _LOG.info("waiting for agents %s (central up: %s)", missing, peers.central)
         time.sleep(0.02)
     missing = sorted(expected - peers.live_agents())
     _LOG.warning("starting without agents %s (central up: %s)", missing, peers.central)
