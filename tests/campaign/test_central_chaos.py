@@ -17,7 +17,7 @@ from tests.integration.central_faults import (
     freeze_agent_mid_mission,
     kill_central_mid_mission,
 )
-from tests.integration.conftest import run_up
+from tests.integration.conftest import run_up, sim_time_part
 
 pytestmark = [pytest.mark.integration, pytest.mark.campaign]
 TRIALS = 10
@@ -49,20 +49,14 @@ def test_ten_agent_freezes(tmp_path: Path, freeze_s: float) -> None:
     assert failures == 0 and doubles == 0
 
 
-def _decisions(summary: dict) -> tuple:
-    """Times, assignments and arrivals of a run (what must repeat with one seed)."""
-    targets = [
-        (t["target_id"], t["reached_s"], sorted(t["arrivals_s"].items()), t["vehicle_ids"])
-        for t in summary["targets"]
-    ]
-    rounds = [(a["round_id"], a["header"]["stamp_ns"], a["routes"]) for a in summary["assignments"]]
-    return summary["sim_time_s"], targets, rounds
-
-
 def test_three_lockstep_runs_with_one_seed_agree(tmp_path: Path) -> None:
+    """The same summary.json apart from its wall-clock fields (WALL_CLOCK_FIELDS)."""
     runs = [run_up(SCENARIO, tmp_path / f"runs{i}", "--seed", "7") for i in range(3)]
     assert all(code == 0 for code, _out, _summary in runs)
-    first = _decisions(runs[0][2])
-    same = [_decisions(summary) == first for _code, _out, summary in runs[1:]]
-    print(f"determinism: runs 2 and 3 equal run 1 in times, assignments, arrivals: {same}")
-    assert all(same)
+    first = sim_time_part(runs[0][2])
+    differing = [
+        sorted(k for k in first.keys() | other.keys() if first.get(k) != other.get(k))
+        for other in (sim_time_part(summary) for _code, _out, summary in runs[1:])
+    ]
+    print(f"determinism: fields of runs 2 and 3 that differ from run 1: {differing}")
+    assert differing == [[], []]

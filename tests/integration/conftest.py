@@ -87,6 +87,16 @@ def read_summary(run_dir: Path) -> dict[str, Any]:
     return json.loads((run_dir / "summary.json").read_text())
 
 
+# summary.json's fields measured on the wall clock (or naming the run's folder): all the
+# rest must repeat exactly in a lockstep run of one scenario and seed (issue 11)
+WALL_CLOCK_FIELDS = ("run_dir", "realtime", "restarts")
+
+
+def sim_time_part(summary: dict[str, Any]) -> dict[str, Any]:
+    """A summary without its wall-clock fields."""
+    return {k: v for k, v in summary.items() if k not in WALL_CLOCK_FIELDS}
+
+
 def run_up(scenario: Path, runs: Path, *extra: str) -> tuple[int, str, dict[str, Any]]:
     """`swarm up SCENARIO --quiet` to the end: (exit code, stdout, the run's summary)."""
     result = subprocess.run(

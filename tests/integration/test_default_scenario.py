@@ -8,7 +8,7 @@ import pytest
 
 from agent.config import agent_config
 from messages.scenario import load_scenario
-from tests.integration.conftest import DEFAULT_SCENARIO, run_up
+from tests.integration.conftest import DEFAULT_SCENARIO, run_up, sim_time_part
 from tests.oracles import closest_unit_by_dijkstra
 
 pytestmark = pytest.mark.integration
@@ -52,3 +52,17 @@ def test_summary_names_every_vehicle(default_run: tuple[int, str, dict]) -> None
     assert all(v["final_estimate_error_m"] < 0.05 for v in vehicles)
     logs = {p.name for p in Path(summary["run_dir"]).glob("*.log")}
     assert logs == {"router.log", "sim.log", "central.log"} | {f"agent{i}.log" for i in range(1, 5)}
+
+
+def test_a_second_lockstep_run_gives_the_same_summary(
+    default_run: tuple[int, str, dict], tmp_path: Path
+) -> None:
+    """Issue 11's reproducible lockstep, one short instance (three runs of many_targets are in
+    tests/campaign/test_central_chaos.py): same scenario, same seed, the same summary.json in
+    every field but the wall clock's: times, assignments, arrivals, errors, events."""
+    code, stdout, again = run_up(DEFAULT_SCENARIO, tmp_path / "runs", "--lockstep")
+    assert code == 0, stdout
+    first = sim_time_part(default_run[2])
+    second = sim_time_part(again)
+    differing = sorted(k for k in first.keys() | second.keys() if first.get(k) != second.get(k))
+    assert differing == [], differing
