@@ -94,9 +94,20 @@ class Pacer:
             if host_now_s - self.barrier_since_s < WAIT_FOR_REPORTS_S:
                 return []
             _LOG.warning("tick %d: handled without some of the reports it names", barrier.tick)
+            self._give_up(barrier)
         batch = sorted(self.pending, key=sender_of)  # stable: each sender's order is kept
         self.pending, self.barrier = [], None
         return [(barrier.sim_time_ns / NS, batch, barrier)]
+
+    def _give_up(self, barrier: TickBarrier) -> None:
+        """What a barrier named and never came is not waited for again: a restarted central
+        never hears the reports sent before it subscribed (a vehicle's Health goes out only
+        when it changes), and every later barrier names them until they change."""
+        self.camera_seq = max(self.camera_seq, barrier.camera_seq)
+        for vehicle_id, seqs in barrier.reports.items():
+            for kind, seq in zip(REPORT_KINDS, seqs, strict=True):
+                key = (vehicle_id, kind)
+                self.seen[key] = max(self.seen.get(key, -1), seq)
 
     def note_sent(self, message: Any) -> None:
         """One of central's own messages, as published (for the next TickAnswer)."""
