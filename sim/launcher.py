@@ -49,7 +49,12 @@ from sim.verdict import read_verdict
 
 DEFAULT_SCENARIO = Path(__file__).parent / "scenarios" / "city_blocks.toml"
 STOP_GRACE_S = 5.0
-SUMMARY_GRACE_S = 3.0  # wall s the launcher still listens after the sim's verdict
+# after the sim's verdict the launcher still listens for the vehicles' own arrivals (an
+# estimate claims one a few ticks after the truth): after a success, while the sim goes on,
+# this long in sim time (at most the wall cap); after a sim that stopped, this long in wall s
+SUMMARY_GRACE_SIM_S = 5.0
+SUMMARY_GRACE_WALL_S = 30.0
+SUMMARY_GRACE_STOPPED_S = 3.0
 MAVLINK_BASE_PORT = 14540
 
 
@@ -358,7 +363,14 @@ def _watch(
             if verdict is not None:
                 # a few more seconds for the summary's details (the vehicles' last states)
                 judged_at = judged_at or time.monotonic()
-                if monitor.complete or time.monotonic() - judged_at > SUMMARY_GRACE_S:
+                sim_after_s = monitor.sim_time_s - float(verdict.get("sim_time_s", 0.0))
+                waited_s = time.monotonic() - judged_at
+                going_on = verdict["outcome"] == "success"
+                if (
+                    monitor.complete
+                    or (going_on and sim_after_s > SUMMARY_GRACE_SIM_S)
+                    or waited_s > (SUMMARY_GRACE_WALL_S if going_on else SUMMARY_GRACE_STOPPED_S)
+                ):
                     return str(verdict["outcome"])
             if stop.is_set():
                 return "interrupted"
