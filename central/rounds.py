@@ -121,6 +121,9 @@ class Rounds:
             return self._ask(now_s, single[:1], set(free), rendezvous=False) if free else []
         if not board.dirty:
             return []
+        able = {v.vehicle_id for v in board.vehicles.values() if self.can_replan(v)}
+        # a target already given is put up again only if its unit may take a new plan: one
+        # that must first acknowledge a shortened plan (revoked) keeps what it was left
         fleet = sorted(
             (
                 t
@@ -129,13 +132,12 @@ class Rounds:
                 and not t.for_vehicles
                 and not self.reserves(t)
                 and (
-                    t.status is TargetStatus.ASSIGNED
+                    (t.status is TargetStatus.ASSIGNED and set(t.vehicle_ids) <= able)
                     or (t.status is TargetStatus.PENDING and now_s >= t.retry_after_s)
                 )
             ),
             key=lambda t: (t.seen_ns, t.target_id),
         )
-        able = {v.vehicle_id for v in board.vehicles.values() if self.can_replan(v)}
         board.dirty = False
         if not fleet or not able or not any(t.status is TargetStatus.PENDING for t in fleet):
             return []

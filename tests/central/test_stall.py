@@ -160,3 +160,24 @@ def test_a_new_longer_path_is_measured_afresh() -> None:
         mission.step()
     assert holder(mission, "B") == [1]
     assert not any("no progress" in w for w in mission.central.board.warnings)
+
+
+def test_what_a_giving_up_unit_keeps_is_not_given_to_another_meanwhile() -> None:
+    """Routes: vehicle 1 has A then B and gives A up. Until it acknowledges its shortened
+    plan [B] it may take no new plan, and the round that puts A up again must not put B up
+    too (the chaos campaign's seed 1: B went to a second unit while the first drove to it)."""
+    fleet: dict[int, FakeVehicle] = {
+        1: Circling(1, 0.0, 0.0, unreachable=("A",)),
+        2: FakeVehicle(2, 6.0, 0.0),
+    }
+    mission = Watch(central("routes"), fleet, {"A": (0.5, 0.0), "B": (0.9, 0.3)})
+    doubles = []
+    for _ in range(3 * math.ceil(STALL_S / STEP_S)):
+        mission.step()
+        plans = [r.plan for r in mission.central.vehicles.values()]
+        doubles += [t for t in ("A", "B") if sum(t in p for p in plans) > 1]
+        for out in mission.assignments:
+            holders = [v for v, r in out.routes.items() if "B" in r]
+            doubles += ["B"] * (len(holders) > 1)
+    assert any("no progress toward A" in w for w in mission.central.board.warnings)
+    assert doubles == []
