@@ -302,9 +302,23 @@ class SimNode:
         return self._kidnap_problem(fault) if fault.kind == "kidnap" else None
 
     def _kidnap_problem(self, fault: FaultSpec) -> str | None:
-        """A kidnap that would put the vehicle's body off the map or into an obstacle."""
+        """A kidnap that would put the vehicle's body off the map, into an obstacle or onto
+        another ground robot (a robot picked up is put down where it fits: the contact would
+        be the fault's, not the swarm's)."""
         state = self.vehicles[fault.vehicle].state
         x_m, y_m = state.x_m + fault.dx_m, state.y_m + fault.dy_m
+        touching = sorted(
+            v
+            for v, other in self.vehicles.items()
+            if v != fault.vehicle
+            and math.hypot(other.state.x_m - x_m, other.state.y_m - y_m)
+            < 2 * self.params.body_radius_m
+        )
+        if touching:
+            return (
+                f"kidnap by ({fault.dx_m:g}, {fault.dy_m:g}) m would put vehicle "
+                f"{fault.vehicle} onto vehicle {touching[0]}"
+            )
         if not self.world.in_collision(x_m, y_m, self.params.body_radius_m):
             return None
         spec = self.world.spec

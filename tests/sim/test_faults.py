@@ -222,3 +222,20 @@ def test_a_scenario_kidnap_that_would_leave_the_map_is_refused_when_due() -> Non
     (refusal,) = sim.fault_list().refused
     assert refusal.sender == "sim" and refusal.fault.kind == "kidnap"
     assert sim.new_refusals == [refusal]  # for the process to log
+
+
+@pytest.mark.parametrize(
+    ("dy_m", "accepted"),
+    [
+        (-4.85, False),  # vehicle 1 to (5, 5.15): 0.15 m from vehicle 2's centre < 2 x 0.09 m
+        (-4.8, True),  # (5, 5.2): 0.2 m apart, the bodies clear
+    ],
+)
+def test_a_kidnap_onto_another_robot_is_refused(dy_m: float, accepted: bool) -> None:
+    """The chaos campaign's seed 3 kidnapped a robot onto another: the contact was the
+    fault's. A robot picked up is put down where it fits, or the kidnap is refused."""
+    sim = node()
+    result = _inject(sim, 1, kind="kidnap", vehicle=1, dx_m=0.0, dy_m=dy_m)
+    assert isinstance(result, FaultSpec) is accepted
+    if not accepted:
+        assert isinstance(result, FaultRefusal) and "onto vehicle 2" in result.reason
