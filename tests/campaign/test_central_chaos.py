@@ -24,28 +24,44 @@ TRIALS = 10
 
 
 def test_ten_central_kills(tmp_path: Path) -> None:
-    doubles, failures, service = 0, 0, []
+    doubles, failures, service, why = 0, 0, [], []
     for trial in range(TRIALS):
-        run = kill_central_mid_mission(tmp_path / f"runs{trial}", after_reached=2 + trial % 5)
+        try:
+            run = kill_central_mid_mission(tmp_path / f"runs{trial}", after_reached=2 + trial % 5)
+        except AssertionError as error:  # one trial that went wrong: counted, the rest go on
+            failures += 1
+            why.append(f"trial {trial}: {error}")
+            continue
         doubles += double_visits(run["summary"])
         failures += run["code"] != 0
         if math.isfinite(run["service_s"]):
             service.append(run["service_s"])
     print(
-        f"central kills: {TRIALS} runs, {failures} failed, {doubles} double visits, restart to "
-        f"full service median {statistics.median(service):.2f} s, max {max(service):.2f} s"
+        f"central kills: {TRIALS} runs, {failures} failed {why}, {doubles} double visits, "
+        f"restart to full service median {statistics.median(service or [math.nan]):.2f} s, "
+        f"max {max(service or [math.nan]):.2f} s"
     )
     assert failures == 0 and doubles == 0
 
 
 @pytest.mark.parametrize("freeze_s", [5.0, 12.0])
 def test_ten_agent_freezes(tmp_path: Path, freeze_s: float) -> None:
-    doubles, failures = 0, 0
+    doubles, failures, why = 0, 0, []
     for trial in range(TRIALS):
-        run = freeze_agent_mid_mission(tmp_path / f"runs{trial}", freeze_s, vehicle=1 + trial % 6)
+        try:
+            run = freeze_agent_mid_mission(
+                tmp_path / f"runs{trial}", freeze_s, vehicle=1 + trial % 6
+            )
+        except AssertionError as error:  # one trial that went wrong: counted, the rest go on
+            failures += 1
+            why.append(f"trial {trial}: {error}")
+            continue
         doubles += double_visits(run["summary"])
         failures += run["code"] != 0
-    print(f"freezes of {freeze_s:g} s: {TRIALS} runs, {failures} failed, {doubles} double visits")
+    print(
+        f"freezes of {freeze_s:g} s: {TRIALS} runs, {failures} failed {why}, "
+        f"{doubles} double visits"
+    )
     assert failures == 0 and doubles == 0
 
 
