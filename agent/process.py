@@ -156,8 +156,20 @@ class StepGate:
                     return []
                 what = "central's messages" if not here else "the neighbours' Intents"
                 _LOG.warning("tick %d: %s did not come", reading.tick, what)
+                self._give_up(reading)
         inbox, self.held, self.waiting_since = self.held, [], None
         return inbox
+
+    def _give_up(self, reading: Sensors) -> None:
+        """What these Sensors named and never came is not waited for again: samples queued
+        for a process that was stopped (SIGSTOP, a stall) are dropped, and every later tick
+        would wait WAIT_FOR_CENTRAL_S for them (a 12 s freeze made a run crawl)."""
+        command_seq, bid_request_seq = reading.central_seqs
+        self.command_seq = max(self.command_seq, command_seq)
+        self.bid_request_seq = max(self.bid_request_seq, bid_request_seq)
+        self.camera_seq = max(self.camera_seq, reading.camera_seq)
+        for vehicle_id, seq in reading.intent_seqs.items():
+            self.intent_seqs[vehicle_id] = max(self.intent_seqs.get(vehicle_id, -1), seq)
 
     def note_published(self, message: Any) -> None:
         if isinstance(message, VehicleState | Bid | Health | Intent):

@@ -54,3 +54,13 @@ def test_the_intent_published_is_kept_for_the_actuation() -> None:
     gate = StepGate()
     gate.note_published(_intent(1, 7).message)
     assert gate.published[Intent] == 7
+
+
+def test_what_never_came_is_waited_for_once() -> None:
+    """After a freeze the samples queued meanwhile are gone: the first step waits its
+    WAIT_FOR_CENTRAL_S, the next ones naming the same seqs do not wait again."""
+    gate = StepGate()
+    assert gate.offer([_sensors({2: 4})], 0.0, link_stopped=False) == []
+    assert len(gate.offer([], WAIT_FOR_CENTRAL_S + 0.01, link_stopped=False)) == 1
+    assert len(gate.offer([_sensors({2: 4})], 1.0, link_stopped=False)) == 1  # at once
+    assert gate.offer([_sensors({2: 5})], 1.1, link_stopped=False) == []  # a new one waits
