@@ -25,6 +25,9 @@ from sim.event_order import ordered_events
 
 NS = 1e9
 HISTORY_TICKS = 400  # truth kept to judge a late message at its own stamp (20 s at 20 Hz)
+# a message stamped at most this far after the newest truth waits for the truth of its stamp
+# (two threads' race: a tick or two); one further ahead is on another clock: judged at once
+AHEAD_MAX_NS = 2_000_000_000
 FINAL_MARGIN_S = 1.0  # the final estimate error: of the newest state this much before the end
 @dataclass
 class TargetProgress:
@@ -129,7 +132,8 @@ class RunMonitor:
             self._on_truth(message)
             self._judge_ahead()
         elif isinstance(message, VehicleState | Assignment):
-            if self.truth is not None and message.header.stamp_ns > self.truth.sim_time_ns:
+            ahead_ns = message.header.stamp_ns - (self.truth.sim_time_ns if self.truth else 0)
+            if self.truth is not None and 0 < ahead_ns <= AHEAD_MAX_NS:
                 self._ahead.append(message)  # judged when the truth of its stamp is here
             else:
                 self._judge(message)
