@@ -375,7 +375,10 @@ class QuadAgentNode:
             here[0], here[1], self.config.avoidance.neighbour_range_m, now_s
         )
         ahead = self.tracker.point(min(self.tracker.length_m, carrot.progress_m + 1.0))
-        preferred = float(np.linalg.norm(carrot.velocity_mps))
+        # not the carrot's own speed: that is 0 while the leash holds it for a vehicle held
+        # back, which would switch avoidance off and leave the position loop pulling the
+        # vehicle to a carrot beyond the neighbour that held it (a contact in the MAVLink run)
+        preferred = carrot.wanted_speed_mps
         own = OwnVehicle(self.vehicle_id, here, velocity, self.priority, self.body_radius_m)
         horizon_s = self.avoid_params.horizon_s
         # look for conflicts until this vehicle stops at its goal, not beyond (as on the ground)

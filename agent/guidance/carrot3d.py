@@ -60,13 +60,18 @@ class Carrot3DParams:
 class CarrotOutput:
     """carrot_m: (3,) world ENU, m. velocity_mps: (3,) the path's velocity at the carrot.
     remaining_m: arc length from the carrot to the goal. arrived: see the module docstring.
-    progress_m: the vehicle's projection on the path (arc length, m)."""
+    progress_m: the vehicle's projection on the path (arc length, m). wanted_speed_mps: the
+    speed the carrot would move at if the vehicle kept up, m/s: velocity_mps is 0 while the
+    leash holds the carrot for a vehicle that lags (one held back by a neighbour), this is
+    not; the avoider must be given this one (0 only at the goal or waiting for the timetable).
+    """
 
     carrot_m: tuple[float, float, float]
     velocity_mps: tuple[float, float, float]
     remaining_m: float
     arrived: bool
     progress_m: float
+    wanted_speed_mps: float = 0.0
 
 
 class Carrot3D:
@@ -88,6 +93,7 @@ class Carrot3D:
         self.s_ref = 0.0
         self.s_vehicle = 0.0
         self.speed_mps = 0.0  # the carrot's speed along the path at the last step
+        self.wanted_mps = 0.0  # the same with no leash: what a vehicle that kept up would do
         self.timetable: Timetable | None = None
         self.start_s = self.arrive_s = 0.0  # the timetable's span (s, the caller's clock)
 
@@ -167,10 +173,12 @@ class Carrot3D:
         p = self.params
         position = np.asarray(position_m, dtype=float)
         self.s_vehicle = self.project(position)
-        speed = min(self.speed_at(self.s_ref), self.speed_mps + p.decel_mps2 * dt_s)
+        cap = self.speed_at(self.s_ref)
         if self.timetable is not None and now_s is not None and now_s < self.arrive_s:
             s_timed, _ = self.timetable.at(now_s - self.start_s)
-            speed = min(speed, max(0.0, s_timed - self.s_ref) / dt_s) if dt_s > 0 else 0.0
+            cap = min(cap, max(0.0, s_timed - self.s_ref) / dt_s) if dt_s > 0 else 0.0
+        speed = min(cap, self.speed_mps + p.decel_mps2 * dt_s)
+        self.wanted_mps = min(cap, self.wanted_mps + p.decel_mps2 * dt_s)
         leash = self.s_vehicle + p.look_ahead_m
         before = self.s_ref
         self.s_ref = min(self.length_m, max(self.s_ref, min(self.s_ref + speed * dt_s, leash)))
@@ -190,6 +198,7 @@ class Carrot3D:
             remaining_m=self.length_m - self.s_ref,
             arrived=arrived,
             progress_m=self.s_vehicle,
+            wanted_speed_mps=0.0 if at_goal else float(self.wanted_mps),
         )
 
 
