@@ -29,6 +29,8 @@ HISTORY_TICKS = 400  # truth kept to judge a late message at its own stamp (20 s
 # (two threads' race: a tick or two); one further ahead is on another clock: judged at once
 AHEAD_MAX_NS = 2_000_000_000
 FINAL_MARGIN_S = 1.0  # the final estimate error: of the newest state this much before the end
+
+
 @dataclass
 class TargetProgress:
     target_id: str
@@ -150,8 +152,11 @@ class RunMonitor:
         """The states and assignments that came before the truth of their stamp, in the
         order they came, once it is here (everything: at the end, whatever is left)."""
         now_ns = self.truth.sim_time_ns if self.truth else 0
-        due = [m for m in self._ahead if everything or m.header.stamp_ns <= now_ns]
-        self._ahead = [m for m in self._ahead if m not in due]
+        due: list[VehicleState | Assignment] = []
+        waiting: list[VehicleState | Assignment] = []
+        for message in self._ahead:
+            (due if everything or message.header.stamp_ns <= now_ns else waiting).append(message)
+        self._ahead = waiting
         for message in due:
             self._judge(message)
 

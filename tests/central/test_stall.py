@@ -7,6 +7,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import msgspec
 import pytest
 
 from central.config import CentralConfig
@@ -39,11 +40,8 @@ class Circling(FakeVehicle):
         super().step()
 
     def state(self, stamp_ns: int) -> VehicleState:
-        base = super().state(stamp_ns)
-        return VehicleState(
-            **{f: getattr(base, f) for f in base.__struct_fields__ if f != "path_remaining_m"},
-            path_remaining_m=self.remaining_m if self.route else 0.0,
-        )
+        remaining_m = self.remaining_m if self.route else 0.0
+        return msgspec.structs.replace(super().state(stamp_ns), path_remaining_m=remaining_m)
 
 
 class Watch(Mission):
