@@ -37,9 +37,30 @@ REALTIME_FILES = frozenset(
 )
 
 
+# The files that take the longest (minutes of wall time, `pytest --durations`), started
+# first: each worker takes whole files in the order collected, so a long one left to the end
+# runs alone on one core while the other worker waits (longest processing time first).
+LONGEST_FIRST = (
+    "faults/test_quad_fault_runs.py",
+    "integration/test_central_restart.py",
+    "sim/test_shipped_scenarios.py",
+    "integration/test_avoidance.py",
+    "integration/test_forged_input.py",
+    "faults/test_faults.py",
+    "integration/test_many_targets.py",
+    "sim/test_batch_quad.py",
+)
+
+
+def _relative(item: pytest.Item) -> str | None:
+    path = Path(str(item.fspath))
+    return path.relative_to(TESTS).as_posix() if path.is_relative_to(TESTS) else None
+
+
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     for item in items:
-        path = Path(str(item.fspath))
-        if path.is_relative_to(TESTS) and path.relative_to(TESTS).as_posix() in REALTIME_FILES:
+        if _relative(item) in REALTIME_FILES:
             item.add_marker(pytest.mark.realtime)
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(_relative(item) or "", len(rank)))  # stable
 

@@ -5,12 +5,17 @@ from __future__ import annotations
 
 import pytest
 
-from tests.conftest import REALTIME_FILES, TESTS
+from tests.conftest import LONGEST_FIRST, REALTIME_FILES, TESTS
 
 
 def test_every_realtime_file_exists() -> None:
     missing = sorted(f for f in REALTIME_FILES if not (TESTS / f).is_file())
     assert missing == [], f"REALTIME_FILES names files that are gone: {missing}"
+
+
+def test_every_longest_first_file_exists() -> None:
+    missing = sorted(f for f in LONGEST_FIRST if not (TESTS / f).is_file())
+    assert missing == [], f"LONGEST_FIRST names files that are gone: {missing}"
 
 
 def test_realtime_files_are_marked(request: pytest.FixtureRequest) -> None:

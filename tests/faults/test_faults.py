@@ -1,7 +1,13 @@
 """One real multi-process run (lockstep) per fault kind, injected into vehicle 1 while it
 drives to its target: the fault is detected (which one, within what sim time), the health
 level is the right one, the target is reassigned when the vehicle cannot go on, and every
-target is still reached exactly once. Healthy vehicles raise nothing."""
+target is still reached exactly once. Healthy vehicles raise nothing.
+
+`make test` runs SHORT_KINDS across processes: a critical wheel fault with its reassignment, a
+degraded estimator fault, and the two that central detects (a silent link, a killed agent).
+The whole matrix (every kind, ~15 s of wall time each) is the campaign
+tests/campaign/test_fault_matrix.py; each kind's detector is tested alone, in sim time, in
+tests/agent/test_diagnosis.py."""
 
 from __future__ import annotations
 
@@ -52,8 +58,16 @@ def _run(tmp_path: Path, kind: str, extra: str) -> tuple[int, str, dict]:
     return run_up(scenario, tmp_path / "runs")
 
 
-@pytest.mark.parametrize("kind", CASES)
+SHORT_KINDS = ("wheel_blocked", "camera_bias", "link_drop", "agent_killed")
+
+
+@pytest.mark.parametrize("kind", SHORT_KINDS)
 def test_fault_is_detected_and_every_target_still_reached_once(kind: str, tmp_path: Path) -> None:
+    check_fault_run(kind, tmp_path)
+
+
+def check_fault_run(kind: str, tmp_path: Path) -> None:
+    """The run with `kind` injected, judged (AssertionError with the reason if it fails)."""
     extra, level, codes, latency_s, reassigned = CASES[kind]
     code, stdout, summary = _run(tmp_path, kind, extra)
     assert code == 0 and summary["success"], stdout[-2000:]

@@ -10,7 +10,14 @@ import pytest
 from messages.scenario import load_scenario
 from sim.batch import BatchRun
 
-SCENARIOS = sorted((Path(__file__).resolve().parents[2] / "sim" / "scenarios").glob("*.toml"))
+# city3d's run here would be, tick for tick, the one tests/sim/test_batch_quad.py makes (same
+# nodes, same seed) and judges on all of this and more: not made twice
+MADE_ELSEWHERE = {"city3d"}
+SCENARIOS = sorted(
+    path
+    for path in (Path(__file__).resolve().parents[2] / "sim" / "scenarios").glob("*.toml")
+    if path.stem not in MADE_ELSEWHERE
+)
 
 
 @pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
