@@ -302,7 +302,7 @@ def run_fuzzed(
         "central.cli",
         "up",
         str(scenario),
-        "--lockstep",
+        pace,
         "--quiet",
         "--port",
         str(port),
