@@ -22,7 +22,8 @@ class CentralConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fi
         in lockstep) central waits for its vehicles' liveliness and states before it
         allocates; the vehicles still missing then lose their targets.
     stall_s: a unit whose remaining path to its target has not come down by
-        stall_progress_m for that long (central's clock) gives the target up (central/stall.py):
+        stall_progress_m for that long (the unit's own clock: its states' stamps, sim time when
+        simulated, real time or not) gives the target up (central/stall.py):
         3 x the agents' deadlock time (`[agent.avoidance] stuck_after_s` 4 s: the deadlock is
         seen, the tie-break gives way, the way is driven) before a target is put up again.
     mode: the coordination mode at start (see messages.central.CoordinationMode).

@@ -5,7 +5,8 @@ on it (one released there after a freeze or a partition, idle and in the way), o
 way in is held by a vehicle that will not move. The unit then circles or waits in GOING and
 never reports BLOCKED, and the target would be neither done nor failed for good. Central
 watches each unit's own `path_remaining_m` toward its current target: when it has not come
-down by `progress_m` below its best for `stall_s` of central's clock, the target is taken
+down by `progress_m` below its best for `stall_s` of the unit's own clock (its states'
+stamps: sim time when simulated, whatever the pace), the target is taken
 back (its shortened route or a Release, acknowledged before new work, as for any revoked
 unit), put up again with every unit that gave it up left out (decide.py), and the operator
 is told. The unit in the way, idle and nearest, then wins it. When no unit is left that
@@ -35,6 +36,7 @@ GIVE_UPS_REPORTED = 2
 # the first path of a leg, whose states may still carry the last leg's end for a tick or
 # two), measured afresh; a unit circling a target it cannot get onto varies by a body's width
 NEW_PATH_M = 1.0
+NS = 1_000_000_000
 
 
 @dataclass
@@ -45,8 +47,8 @@ class _Best:
 
 
 class StallWatch:
-    """stall_s: how long (central's clock, s) a unit may go without progress; progress_m:
-    how much its remaining path must shrink to count as progress (m)."""
+    """stall_s: how long (the unit's own clock, its state stamps, s) a unit may go without
+    progress; progress_m: how much its remaining path must shrink to count as progress (m)."""
 
     def __init__(self, board: Board, commands: Commands, stall_s: float, progress_m: float) -> None:
         self.board, self.commands = board, commands
@@ -61,14 +63,21 @@ class StallWatch:
                 self._best.pop(vehicle_id, None)
                 continue
             remaining_m = record.state.path_remaining_m
+            # the time the unit had to make progress in is its own: the stamps of its states
+            # (sim time in a simulated run, the vehicle's clock on a real one), not central's
+            # wall clock: an overloaded real-time sim at 0.1 x real time gave 12 s of wall
+            # time only 1.2 s to drive in (the 64-agent city: 394 give-ups)
+            vehicle_s = record.state.header.stamp_ns / NS
             best = self._best.get(vehicle_id)
-            if best is None or best.target_id != target_id or (
-                remaining_m > best.remaining_m + NEW_PATH_M
+            if (
+                best is None
+                or best.target_id != target_id
+                or (remaining_m > best.remaining_m + NEW_PATH_M)
             ):
-                self._best[vehicle_id] = _Best(target_id, remaining_m, now_s)
+                self._best[vehicle_id] = _Best(target_id, remaining_m, vehicle_s)
             elif remaining_m <= best.remaining_m - self.progress_m:
-                best.remaining_m, best.since_s = remaining_m, now_s
-            elif now_s - best.since_s >= self.stall_s:
+                best.remaining_m, best.since_s = remaining_m, vehicle_s
+            elif vehicle_s - best.since_s >= self.stall_s:
                 del self._best[vehicle_id]
                 out += self._give_up(now_s, record, target_id, best.remaining_m)
         return out
