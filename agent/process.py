@@ -24,6 +24,7 @@ from agent.deploy_config import (
     load_deploy_config,
     signing_config,
 )
+from agent.health.link_watch import LinkWatch
 from agent.lazy_imports import defer_filterpy_stats
 from agent.links.sim_link import SimLink
 from messages.central import BidRequest
@@ -296,7 +297,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
         run_autopilot_loop(shell, node, driver, central_changes)
         shell.close()
         return 0
-    last_sensors, link_stopped = time.monotonic(), False
+    link_watch, link_stopped = LinkWatch(node.config.link_timeout_s, time.monotonic()), False
     gate = StepGate()
     last_loop = time.monotonic()
     try:
@@ -312,11 +313,10 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
             while not central_changes.empty():
                 node.set_central_alive(central_changes.get())
             if any(isinstance(item.message, Sensors) for item in items):
-                last_sensors, link_stopped = time.monotonic(), False
-            elif not link_stopped and time.monotonic() - last_sensors > node.config.link_timeout_s:
-                _LOG.warning(
-                    "no sensors for %.1f s: stopping the motors", node.config.link_timeout_s
-                )
+                link_watch.heard(time.monotonic())
+                link_stopped = False
+            elif not link_stopped and link_watch.silent(time.monotonic()):
+                _LOG.warning("no sensors for %.1f s: stopping the motors", link_watch.timeout_s())
                 link.write(node.stop_actuation())  # failsafe: vehicle link silent
                 link_stopped = True
             inbox = gate.offer(items, time.monotonic(), link_stopped)
