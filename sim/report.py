@@ -102,10 +102,13 @@ class Reporter:
         if timing:
             self.console.print(_timing_line(timing, summary["realtime"]["overloaded_vehicles"]))
         count, total = reached or (len(monitor.reached()), len(monitor.targets))
+        # late: in real time, the actuations that came after their tick (the sim's measure);
+        # in lockstep, the ticks that started on the timeout instead of every answer
+        late = sum(t["late"] for t in timing) if timing else summary["late_ticks"]
         self.console.print(
             f"[{colour}]{outcome}[/{colour}]: {count}/{total} "
             f"targets reached in {monitor.sim_time_s:.1f} s of sim time "
-            f"({summary['late_ticks']} late ticks, {summary['collisions']} obstacle contacts, "
+            f"({late} late ticks, {summary['collisions']} obstacle contacts, "
             f"{summary['vehicle_contact_count']} vehicle contacts)"
         )
 
