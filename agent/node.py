@@ -168,7 +168,14 @@ class AgentNode:
         measured_radps = (reading.wheel_left_radps, reading.wheel_right_radps)
         landed = self.mission.mode == Mode.LANDED
         control = self.control.step(
-            ControlInput(avoided.command, landed, estimate.radii_m, measured_radps, estimate.dt_s)
+            ControlInput(
+                avoided.command,
+                landed,
+                estimate.radii_m,
+                measured_radps,
+                estimate.dt_s,
+                overloaded=overloaded,
+            )
         )
         health = self.diagnosis.step(
             DiagnoseInput(
