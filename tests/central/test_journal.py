@@ -40,6 +40,10 @@ class Mission:
         for vid in fleet:
             central.on_alive(vid, True)
 
+    def central_s(self, sim_ns: int) -> float:
+        """Central's clock at sim time sim_ns: the sim's own, as in lockstep."""
+        return sim_ns / 1e9
+
     def deliver(self, out: list[tuple[str, Any]]) -> None:
         now_ns = self.step_index * STEP_NS
         queue = list(out)
@@ -47,7 +51,9 @@ class Mission:
             _key, message = queue.pop(0)
             if isinstance(message, BidRequest):
                 for vehicle in self.fleet.values():
-                    queue += self.central.handle(now_ns / 1e9, vehicle.bid(message, now_ns))
+                    queue += self.central.handle(
+                        self.central_s(now_ns), vehicle.bid(message, now_ns)
+                    )
             elif isinstance(message, GoTo | FollowRoute | Release | Hold | Land):
                 self.commands_seen.append(message)
                 if message.vehicle_id in self.fleet:  # a frozen one hears nothing
@@ -60,10 +66,11 @@ class Mission:
             vehicle.step()
         # the sim's camera frame of every tick: central's clock (its targets in the first)
         seen = self.targets if self.step_index == 1 else {}
-        self.deliver(self.central.handle(now_ns / 1e9, sighting(seen, now_ns)))
+        central_s = self.central_s(now_ns)
+        self.deliver(self.central.handle(central_s, sighting(seen, now_ns)))
         for vehicle in self.fleet.values():
-            self.deliver(self.central.handle(now_ns / 1e9, vehicle.state(now_ns)))
-        self.deliver(self.central.tick(now_ns / 1e9))
+            self.deliver(self.central.handle(central_s, vehicle.state(now_ns)))
+        self.deliver(self.central.tick(central_s))
 
 
 def fleet_of(count: int) -> dict[int, FakeVehicle]:

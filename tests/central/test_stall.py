@@ -12,17 +12,16 @@ import pytest
 
 from central.config import CentralConfig
 from central.node import CentralNode
-from messages.central import Assignment, BidRequest
-from messages.command import FollowRoute, GoTo, Hold, Land, Release
+from messages.central import Assignment
+from messages.command import Release
 from messages.keys import Keys
 from messages.vehicle import Mode, VehicleState
-from tests.central.fleet_double import FakeVehicle, sighting
+from tests.central.fleet_double import FakeVehicle
 from tests.central.test_journal import Mission
 
 KEYS = Keys("t")
 STEP_S = 0.5  # the Mission's step of sim time
 STALL_S = 12.0  # CentralConfig's default
-STEP_NS = int(STEP_S * 1e9)
 
 
 @dataclass
@@ -188,33 +187,8 @@ class SlowSim(Watch):
 
     WALL_PER_SIM = 10.0  # the 64-agent city ran at 0.1-0.16 x real time
 
-    def wall_s(self, sim_ns: int) -> float:
+    def central_s(self, sim_ns: int) -> float:
         return self.WALL_PER_SIM * sim_ns / 1e9
-
-    def deliver(self, out: list[tuple[str, Any]]) -> None:
-        now_ns = self.step_index * STEP_NS
-        queue = list(out)
-        while queue:
-            _key, message = queue.pop(0)
-            if isinstance(message, BidRequest):
-                for vehicle in self.fleet.values():
-                    reply = vehicle.bid(message, now_ns)
-                    queue += self.central.handle(self.wall_s(now_ns), reply)
-            elif isinstance(message, GoTo | FollowRoute | Release | Hold | Land):
-                self.commands_seen.append(message)
-                self.fleet[message.vehicle_id].obey(message)
-
-    def step(self) -> None:
-        self.step_index += 1
-        now_ns = self.step_index * STEP_NS
-        wall_s = self.wall_s(now_ns)
-        for vehicle in self.fleet.values():
-            vehicle.step()
-        seen = self.targets if self.step_index == 1 else {}
-        self.deliver(self.central.handle(wall_s, sighting(seen, now_ns)))
-        for vehicle in self.fleet.values():
-            self.deliver(self.central.handle(wall_s, vehicle.state(now_ns)))
-        self.deliver(self.central.tick(wall_s))
 
 
 def test_progress_is_judged_on_the_units_clock_not_centrals() -> None:
