@@ -183,10 +183,15 @@ class SimNode:
                 quad.last_actuation_s = now_s
             vehicle = self.vehicles.get(vehicle_id)
             if vehicle is not None and not self.link_dropped(vehicle_id):
+                if 0 <= actuation.tick < vehicle.applied_tick:
+                    continue  # older than the duties in force: overtaken on the way
                 vehicle.duty_left = _clip(actuation.duty_left)
                 vehicle.duty_right = _clip(actuation.duty_right)
                 vehicle.last_actuation_s = now_s
-                vehicle.applied_tick = max(vehicle.applied_tick, actuation.tick)
+                # the tick of the duties now in force; -1 for the agent's failsafe stop (it
+                # answers no reading): with max() a stop kept the agent's last tick, and the
+                # agent judged its stopped wheels against duties that were not in force
+                vehicle.applied_tick = actuation.tick
         for vehicle in self.vehicles.values():
             if now_s - vehicle.last_actuation_s > self.config.actuation_timeout_s:
                 vehicle.duty_left = vehicle.duty_right = 0.0  # the vehicle's own watchdog
@@ -437,6 +442,7 @@ class SimNode:
         radio = self.faults.active(vid, now_s, "neighbour_link")
         return Sensors(
             header=self.stamper.header(key, now),
+            lockstep=self.lockstep,
             tick=self.tick,
             vehicle_id=vid,
             wheel_left_radps=left if valid else 0.0,
@@ -456,6 +462,7 @@ class SimNode:
         voltage_v, remaining = quad.battery(dt_s, self.rng, faults)
         return Sensors(
             header=self.stamper.header(key, now),
+            lockstep=self.lockstep,
             tick=self.tick,
             vehicle_id=quad.vehicle_id,
             wheel_left_radps=0.0,
