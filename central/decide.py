@@ -51,11 +51,14 @@ class Decider:
         self.settings = settings
 
     def decide(self, now_s: float, current: BidRound) -> Out:
-        costs = self._costs(current)
+        kept = self._kept_by_late(current)
+        costs = self._costs(current, kept)
         if current.rendezvous:
             return self._decide_rendezvous(now_s, current, costs)
         board, settings = self.board, self.settings
-        targets = [board.targets[t] for t in current.target_ids]
+        targets = [board.targets[t] for t in current.target_ids if t not in kept]
+        if not targets:
+            return []
         lengths = {
             v: [
                 c[t.target_id].path_length_m
@@ -97,14 +100,14 @@ class Decider:
         # a unit left out of this round (degraded while healthy ones cover the targets) whose
         # targets were in it is told it lost them, or it would fly its old route to targets
         # now planned for others (a double assignment)
-        in_round = set(current.target_ids)
+        in_round = {t.target_id for t in targets}
         for vehicle_id, record in sorted(board.vehicles.items()):
             if vehicle_id in costs or not record.plan or not in_round & set(record.plan):
                 continue
             if not self.rounds.usable(record):
                 continue  # silent or lost: health_policy takes its targets back and revokes
-            kept = [t for t in record.plan if t not in in_round]
-            out += self.commands.plan(now_s, record, kept)
+            left = [t for t in record.plan if t not in in_round]
+            out += self.commands.plan(now_s, record, left)
             if record.command is not None:  # no new work until it has acknowledged this
                 record.revoked, record.revoke_id = True, record.command.command_id
         _LOG.info("%s (%s): %s", allocation.method, board.objective, allocation.plans)
@@ -115,7 +118,25 @@ class Decider:
         )
         return out
 
-    def _costs(self, current: BidRound) -> Costs:
+    def _kept_by_late(self, current: BidRound) -> set[str]:
+        """The round's targets held by a unit that was asked and did not bid in time: it keeps
+        them. A late bid is not a lost unit: an overloaded agent answers late, and taking its
+        targets from it each round redistributes the fleet among whoever answered, round after
+        round, so that no one gets anywhere. A unit that is really gone goes silent or drops
+        its liveliness token, and central/health_policy.py takes its targets back."""
+        if current.rendezvous or current.named:
+            return set()
+        kept: set[str] = set()
+        for vehicle_id in current.asked - set(current.bids):
+            record = self.board.vehicles.get(vehicle_id)
+            if record is not None and record.plan and self.rounds.usable(record):
+                kept |= set(record.plan) & set(current.target_ids)
+        if kept:
+            _LOG.info("round %d: %s kept by units that did not bid in time", current.round_id,
+                      sorted(kept))
+        return kept
+
+    def _costs(self, current: BidRound, kept: set[str]) -> Costs:
         """The usable bids of a round: vehicle -> target -> cost, for units still able."""
         board = self.board
         costs: Costs = {}
@@ -130,7 +151,7 @@ class Decider:
                 continue
             costs[vehicle_id] = {c.target_id: c for c in bid.costs}
         healthy = {v: c for v, c in costs.items() if board.vehicles[v].health == HealthLevel.OK}
-        wanted = set(current.target_ids)
+        wanted = set(current.target_ids) - kept
         covered = {t for c in healthy.values() for t, cost in c.items() if cost.reachable}
         needed = max((board.targets[t].units for t in wanted), default=1)
         if covered >= wanted and len(healthy) >= needed:

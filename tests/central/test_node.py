@@ -198,9 +198,9 @@ def _multi_bid(vid: int, round_id: int, lengths: dict[str, float]) -> Bid:
     return Bid(header=header(), vehicle_id=vid, round_id=round_id, available=True, costs=costs)
 
 
-def _fleet(mode: str, objective: str = "minsum") -> CentralNode:
+def _fleet(mode: str, objective: str = "minsum", units: int = 2) -> CentralNode:
     central = CentralNode(CentralConfig(mode=mode, objective=objective), KEYS)  # type: ignore[arg-type]
-    for vid in (1, 2):
+    for vid in range(1, units + 1):
         central.on_alive(vid, True)
         central.handle(0.0, state(vid))
     return central
@@ -220,6 +220,29 @@ def test_auction_mode_reallocates_every_known_target_when_one_appears() -> None:
     out = central.handle(0.4, _multi_bid(2, request.round_id, {"A": 1.5, "B": 9.0}))
     gotos = {m.vehicle_id: m.target_id for _, m in of_type(out, GoTo)}
     assert gotos == {1: "B", 2: "A"}
+
+
+def test_a_unit_that_bids_late_keeps_its_target_and_the_round_shares_the_rest() -> None:
+    """An overloaded agent answers after the deadline: it is alive and on its way, so the
+    round must not hand its target to the units that did answer (in the 64-agent real-time
+    city every round did, and the fleet was reshuffled until no one reached anything)."""
+    central = _fleet("auction", units=3)
+    (request,) = [m for _, m in of_type(central.handle(0.0, sighting("A")), BidRequest)]
+    for vid, length in ((1, 1.0), (2, 5.0), (3, 6.0)):
+        out = central.handle(0.1, _multi_bid(vid, request.round_id, {"A": length}))
+    assert {m.vehicle_id: m.target_id for _, m in of_type(out, GoTo)} == {1: "A"}
+    central.handle(0.2, state(1, Mode.GOING, "A", acked=1))
+    (request,) = [m for _, m in of_type(central.handle(0.3, sighting("B", 9.0, 9.0)), BidRequest)]
+    assert {t.target_id for t in request.targets} == {"A", "B"}
+    # 2 and 3 answer; unit 1 (cheapest for A by far) does not, and the deadline passes
+    central.handle(0.4, _multi_bid(2, request.round_id, {"A": 1.5, "B": 4.0}))
+    central.handle(0.4, _multi_bid(3, request.round_id, {"A": 2.0, "B": 3.0}))
+    out = central.tick(0.3 + 2.0 + 0.1)
+    commanded = {m.vehicle_id: m for _, m in out if hasattr(m, "vehicle_id")}
+    assert 1 not in commanded, "the late unit was sent something: its target was taken"
+    gotos = {m.vehicle_id: m.target_id for _, m in of_type(out, GoTo)}
+    assert gotos == {3: "B"}  # B to the cheaper of the two that answered; A stays with 1
+    assert central.vehicles[1].plan == ["A"] and central.targets["A"].vehicle_ids == [1]
 
 
 def test_routes_mode_gives_many_targets_per_unit_and_minmax_balances() -> None:
