@@ -312,7 +312,9 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
             last_loop = time.monotonic()
             while not central_changes.empty():
                 node.set_central_alive(central_changes.get())
-            if any(isinstance(item.message, Sensors) for item in items):
+            sensed = [item.message for item in items if isinstance(item.message, Sensors)]
+            if sensed:
+                shell.set_lockstep(sensed[-1].lockstep)
                 link_watch.heard(time.monotonic())
                 link_stopped = False
             elif not link_stopped and link_watch.silent(time.monotonic()):

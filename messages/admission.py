@@ -36,6 +36,7 @@ process, move a clock, or stop a vehicle listening.
 
 from __future__ import annotations
 
+import functools
 import threading
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -72,6 +73,7 @@ class PublisherRule:
     own: bool = False
 
 
+@functools.lru_cache(maxsize=4096)  # bounded: keys come from the network
 def publisher_rule(key: str) -> PublisherRule | None:
     """The rule for a pub/sub key (zs/<fleet>/...) from its row of the topic table
     (messages/topics.py); None for keys of no row."""

@@ -131,6 +131,9 @@ class Sensors(msgspec.Struct, frozen=True, kw_only=True):
     # known, e.g. an autopilot; -1: none, its watchdog had stopped the motors): an agent
     # whose own newest answer is not the one in force knows the reading is not its doing
     applied_tick: Tick | None = None
+    # the sim's pace (Clock.lockstep), so that the agent publishes its streams (actuation,
+    # state, intent) with the QoS of the run's mode (messages/topics.py Qos.stream)
+    lockstep: bool = True
 
 
 class Actuation(msgspec.Struct, frozen=True, kw_only=True):

@@ -63,14 +63,26 @@ class Qos:
     reliable: bool = True
     congestion: Congestion = Congestion.BLOCK
     express: bool = False
+    # a stream: each sample supersedes the one before. In a real-time run it drops under
+    # congestion, so that a slow subscriber loses samples instead of stalling the publisher
+    # and, through the router, everyone the publisher sends to (64 agents in real time on 2
+    # cores: with BLOCK the sim's readings reached its agents 9 s late). In lockstep it blocks:
+    # every tick waits for its samples, and zenoh's DROP does lose samples in a burst
+    stream: bool = False
+
+    def congestion_in(self, lockstep: bool) -> Congestion:
+        return Congestion.DROP if self.stream and not lockstep else self.congestion
 
     def text(self) -> str:
-        words = ["reliable" if self.reliable else "best effort", self.congestion.value]
+        congestion = self.congestion.value + (" (real time: drop)" if self.stream else "")
+        words = ["reliable" if self.reliable else "best effort", congestion]
         return ", ".join(words + (["express"] if self.express else []))
 
 
 RELIABLE = Qos()
 EXPRESS = Qos(express=True)
+STREAM = Qos(stream=True)
+EXPRESS_STREAM = Qos(express=True, stream=True)
 PLACEHOLDERS = ("{vid}", "{role}", "{id}")
 
 
@@ -159,22 +171,23 @@ def _fits(placeholder: str, part: str) -> bool:
 ALL_CLIENTS = ("sim", "central", "agent", "operator")
 
 TOPICS: tuple[Topic, ...] = (
-    Topic("clock", Clock, Kind.PUBSUB, ("sim",), ("agent", "central", "operator")),
-    Topic("sim/{vid}/sensors", Sensors, Kind.PUBSUB, ("sim",), ("agent",), EXPRESS,
+    Topic("clock", Clock, Kind.PUBSUB, ("sim",), ("agent", "central", "operator"), STREAM),
+    Topic("sim/{vid}/sensors", Sensors, Kind.PUBSUB, ("sim",), ("agent",), EXPRESS_STREAM,
           own_subscribe=True),
-    Topic("sim/{vid}/actuation", Actuation, Kind.PUBSUB, ("agent",), ("sim",), EXPRESS,
+    Topic("sim/{vid}/actuation", Actuation, Kind.PUBSUB, ("agent",), ("sim",), EXPRESS_STREAM,
           own_publish=True),
     Topic("sim/barrier", TickBarrier, Kind.PUBSUB, ("sim",), ("central",), EXPRESS),
     Topic("central/tick", TickAnswer, Kind.PUBSUB, ("central",), ("sim",), EXPRESS),
-    Topic("camera/fixes", CameraFrame, Kind.PUBSUB, ("sim",), ("agent", "central")),
-    Topic("sim/truth", Truth, Kind.PUBSUB, ("sim",), ("operator",)),
+    Topic("camera/fixes", CameraFrame, Kind.PUBSUB, ("sim",), ("agent", "central"), STREAM),
+    Topic("sim/truth", Truth, Kind.PUBSUB, ("sim",), ("operator",), STREAM),
     Topic("sim/scenario", bytes, Kind.QUERYABLE, ("sim",), ("agent", "central", "operator")),
     Topic("sim/faults", InjectFault, Kind.PUBSUB, ("operator",), ("sim", "operator")),
     Topic("sim/faults/list", FaultList, Kind.QUERYABLE, ("sim",), ("operator",)),
     Topic("vehicle/{vid}/state", VehicleState, Kind.PUBSUB, ("agent",), ("central", "operator"),
-          own_publish=True),
+          STREAM, own_publish=True),
     Topic("vehicle/{vid}/bid", Bid, Kind.PUBSUB, ("agent",), ("central",), own_publish=True),
-    Topic("vehicle/{vid}/intent", Intent, Kind.PUBSUB, ("agent",), ("agent",), own_publish=True),
+    Topic("vehicle/{vid}/intent", Intent, Kind.PUBSUB, ("agent",), ("agent",), STREAM,
+          own_publish=True),
     Topic("vehicle/{vid}/health", Health, Kind.PUBSUB, ("agent",), ("central", "operator"),
           own_publish=True),
     Topic("vehicle/{vid}/path", PathPlan, Kind.PUBSUB, ("agent",), ("operator",),

@@ -164,6 +164,8 @@ class Shell:
         self.stop = threading.Event()
         self.overflows = 0
         self._publishers: dict[str, tuple[zenoh.Publisher, tuple[type, ...]]] = {}
+        # streams block until the run is known to be real time (messages/topics.py Qos.stream)
+        self.lockstep = True
         self._declared: list[Any] = []
         self._token: zenoh.LivelinessToken | None = None
         diag_key = keys.diag(role, self.process_id)
@@ -186,6 +188,16 @@ class Shell:
             self._token = self.session.liveliness().declare_token(key)
 
     # -- outgoing -----------------------------------------------------------------------------
+    def set_lockstep(self, lockstep: bool) -> None:
+        """The run is lockstep (streams block) or real time (streams drop under congestion):
+        publishers are declared again with the QoS of the new mode when they are next used."""
+        if lockstep == self.lockstep:
+            return
+        self.lockstep = lockstep
+        publishers, self._publishers = self._publishers, {}
+        for publisher, _types in publishers.values():
+            publisher.undeclare()
+
     def publish(self, key: str, message: Any, express: bool | None = None) -> None:
         """Encode and publish `message` on `key`, with the QoS of its row in the topic table
         (publishers are declared once per key). A key this role does not own, a message of
@@ -198,7 +210,7 @@ class Shell:
             publisher = self.session.declare_publisher(
                 key,
                 congestion_control=zenoh.CongestionControl.BLOCK
-                if topic.qos.congestion is Congestion.BLOCK
+                if topic.qos.congestion_in(self.lockstep) is Congestion.BLOCK
                 else zenoh.CongestionControl.DROP,
                 express=topic.qos.express,
                 reliability=zenoh.Reliability.RELIABLE

@@ -143,6 +143,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     seed = scenario.seed if args.seed is None else args.seed
     node = SimNode(scenario, config, keys, np.random.default_rng(seed), lockstep=args.lockstep)
     shell = Shell(session, keys, "sim", 0)
+    shell.set_lockstep(node.lockstep)
     install_stop_signals(shell.stop)
     peers = AlivePeers()
     shell.watch_alive(keys.alive_all("agent"), peers.on_change)

@@ -27,6 +27,7 @@ REALTIME_FILES = frozenset(
         "integration/test_robustness.py",
         "integration/test_security.py",
         "integration/test_shutdown.py",
+        "integration/test_stream_qos.py",
         "integration/test_sitl.py",
         "integration/test_supervision.py",
         "sim/test_autopilot.py",

@@ -66,3 +66,5 @@ def test_64_agents_in_real_time_on_a_city(tmp_path: Path) -> None:
     unsaid = sorted(set(late_agents) - set(realtime["overloaded_vehicles"]))
     assert unsaid == [], f"late by the sim's clock but never said overloaded: {unsaid}"
     assert result.returncode == 0 and summary["success"], result.stdout[-4000:]
+    # the sim's truth: no contact of any kind, late duties or not
+    assert summary["vehicle_contact_count"] == 0 and summary["collisions"] == 0, figures
