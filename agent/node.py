@@ -18,6 +18,7 @@ import numpy as np
 from agent.avoidance import Drca, Neighbour, NoAvoidance
 from agent.bidding import Bidder
 from agent.config import AgentConfig
+from agent.guidance.shield import WallShield
 from agent.health.deadlines import OVERLOADED, DeadlineMonitor
 from agent.inbound import AgentInbound
 from agent.mission import CentralWatch, Command, Effect, Event, Mission
@@ -69,6 +70,7 @@ class AgentNode:
         self.planning = MapAndPlan(scenario, vp.body_radius_m + config.inflation_margin_m)
         self.tracking = Tracking(config.pursuit)
         self.control = Control(config.wheel_pi, vp.max_wheel_speed_radps, vp.axle_length_m)
+        self.shield = WallShield(scenario.map, vp.body_radius_m)
         self.diagnosis = SelfDiagnosis(config.diagnosis)
         self.deadlines = DeadlineMonitor()  # the shell tells it when readings come and go
         self.mission = Mission()
@@ -165,11 +167,16 @@ class AgentNode:
                 now_s=now_s,
             )
         )
+        command = avoided.command
+        if command is not None:  # never toward a wall it is close to (agent/guidance/shield.py)
+            speed = self.shield.speed_mps(estimate.pose, command.speed_mps, reading.range_hits_xy)
+            if speed != command.speed_mps:
+                command = dataclasses.replace(command, speed_mps=speed)
         measured_radps = (reading.wheel_left_radps, reading.wheel_right_radps)
         landed = self.mission.mode == Mode.LANDED
         control = self.control.step(
             ControlInput(
-                avoided.command,
+                command,
                 landed,
                 estimate.radii_m,
                 measured_radps,
