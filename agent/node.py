@@ -169,7 +169,9 @@ class AgentNode:
         )
         command = avoided.command
         if command is not None:  # never toward a wall it is close to (agent/guidance/shield.py)
-            speed = self.shield.speed_mps(estimate.pose, command.speed_mps, reading.range_hits_xy)
+            speed = self.shield.speed_mps(
+                estimate.pose, command.speed_mps, reading.range_hits_xy, command.turn_rate_radps
+            )
             if speed != command.speed_mps:
                 command = dataclasses.replace(command, speed_mps=speed)
         measured_radps = (reading.wheel_left_radps, reading.wheel_right_radps)

@@ -5,11 +5,11 @@ carrots lie in free cells) keep a robot well clear of obstacles as long as its c
 when they are given. An overloaded agent's act late (64 agents in real time on 2 cores: the
 sim applied duties several ticks old), and a robot yielding to a neighbour beside a block
 crept into it. This shield is a discrete control-barrier rule on the forward speed: predict
-where the commanded speed takes the body over `horizon_s` (straight ahead: the turn rate
-is kept, and turning in place moves no point of a round body); if that point is within
-`margin_m` of contact and nearer to an obstacle than the body is now, scale the speed down
-to what just reaches the margin (0 once inside it). Motion along or away from a wall is never
-limited, so the robot can always leave.
+where the commanded speed and turn rate take the body over `horizon_s` (points along the
+unicycle's arc); if one is within `margin_m` of contact and nearer to an obstacle than the
+body is now, scale the speed down (the turn rate is kept: turning in place moves no point of
+a round body) to what just reaches the margin, 0 once inside it. Motion along or away from a
+wall is never limited, so the robot can always leave.
 
 Clearance is measured to what the agent knows exactly: the scenario's known boxes and the
 map's edges (analytic distances), and this tick's range hits (points on unknown obstacles).
@@ -68,17 +68,36 @@ class WallShield:
         pose: tuple[float, float, float],
         speed_mps: float,
         hits_xy: Sequence[tuple[float, float]] = (),
+        turn_rate_radps: float = 0.0,
     ) -> float:
         """The forward speed (m/s, signed) the robot may drive at now: speed_mps, or less."""
         if speed_mps == 0.0:
             return speed_mps
         x, y, yaw = pose
-        reach = speed_mps * self.params.horizon_s
-        now = self.clearance_m(x, y, hits_xy)
-        ahead = self.clearance_m(x + reach * math.cos(yaw), y + reach * math.sin(yaw), hits_xy)
-        floor = self.params.margin_m
-        if ahead >= floor or ahead >= now:
+        now, floor = self.clearance_m(x, y, hits_xy), self.params.margin_m
+        fraction = 1.0
+        for k in range(1, ARC_POINTS + 1):
+            t_s = self.params.horizon_s * k / ARC_POINTS
+            ax, ay = _arc(x, y, yaw, speed_mps, turn_rate_radps, t_s)
+            ahead = self.clearance_m(ax, ay, hits_xy)
+            if ahead < floor and ahead < now:  # nearer, and past the margin
+                fraction = min(fraction, max(0.0, (now - floor) / (now - ahead)))
+        if fraction >= 1.0:
             return speed_mps
         self.limited += 1
-        fraction = max(0.0, (now - floor) / (now - ahead))  # ahead < floor and ahead < now
-        return speed_mps * min(1.0, fraction)
+        return speed_mps * fraction
+
+
+ARC_POINTS = 3  # points checked along the horizon's arc
+
+
+def _arc(
+    x: float, y: float, yaw: float, speed_mps: float, turn_rate_radps: float, t_s: float
+) -> tuple[float, float]:
+    """Where a unicycle at (x, y, yaw) driving (speed, turn rate) is after t_s (exact)."""
+    if abs(turn_rate_radps) < 1e-9:
+        return x + speed_mps * t_s * math.cos(yaw), y + speed_mps * t_s * math.sin(yaw)
+    radius = speed_mps / turn_rate_radps
+    end = yaw + turn_rate_radps * t_s
+    dx, dy = math.sin(end) - math.sin(yaw), math.cos(yaw) - math.cos(end)
+    return x + radius * dx, y + radius * dy

@@ -49,6 +49,15 @@ def test_speed_is_kept_away_from_walls_and_along_them() -> None:
     assert shield.speed_mps((3.88, 2.0, 0.0), 0.3) == 0.0  # inside the margin, toward it
 
 
+def test_an_arc_that_turns_into_the_wall_is_slowed_one_that_turns_away_is_not() -> None:
+    """Along the wall (6 cm clear, the wall on its right): straight ahead keeps the clearance,
+    but a right turn curves the body into the block within the horizon."""
+    shield = WallShield(SCENARIO.map, BODY_M)
+    along = (3.85, 2.0, math.pi / 2)
+    assert shield.speed_mps(along, 0.3, turn_rate_radps=-1.0) < 0.3
+    assert shield.speed_mps(along, 0.3, turn_rate_radps=1.0) == 0.3
+
+
 def _duty(gain: float, setpoint_radps: float, measured_radps: float) -> float:
     duty = gain * (setpoint_radps - measured_radps) / 100 + setpoint_radps / 40
     return float(np.clip(duty, -1.0, 1.0))
