@@ -44,6 +44,12 @@ _Q_FLOOR_PER_S = 1e-9
 _TIME_EPS_S = 1e-9
 # Position-only measurement: z = H x.
 _H = np.array([[1.0, 0.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0, 0.0]])
+# The radii a wheel can have, as multiples of nominal: a state constraint applied by clipping
+# after each step. A wheel off by more than this is broken, and the diagnosis says so from the
+# bound; inside it the filter is untouched. Without it an overloaded agent's filter (64 agents
+# in real time on 2 cores) learned a radius of 0.002 x nominal, and its wheel loops then asked
+# for 100 rad/s.
+RADIUS_BAND = (0.25, 4.0)
 
 
 @dataclass(frozen=True)
@@ -344,6 +350,8 @@ class WheelEKF:
         z = np.array([[fix.x_m], [fix.y_m]])
         ekf.update(z, HJacobian=lambda _x: _H, Hx=lambda x: _H @ x)
         ekf.x[2, 0] = wrap_angle(float(ekf.x[2, 0]))
+        low, high = (b * self._params.wheel_radius_m for b in RADIUS_BAND)
+        ekf.x[3:, 0] = np.clip(ekf.x[3:, 0], low, high)
         innovation = np.asarray(ekf.y).reshape(2)
         return float(innovation @ np.asarray(ekf.SI) @ innovation)
 

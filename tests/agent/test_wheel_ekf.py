@@ -408,3 +408,19 @@ def test_dropouts_degrade_gracefully() -> None:
     assert np.all(ratio[28:50] < 3.5)  # and covers the real error
     assert error[28:50].max() < 0.03  # learned radii: dead reckoning stays good
     assert error[55:].max() < 0.02  # and recovers once the camera is back
+
+
+def test_odometry_that_no_wheel_could_give_leaves_the_radii_in_their_band() -> None:
+    """Encoders say 10 rad/s on both wheels while every fix says the vehicle stands still: the
+    filter explains it by ever smaller wheels. The learned radii stay within RADIUS_BAND of
+    nominal (a state constraint), where wheel_setpoints = v / r stays finite and sane."""
+    from agent.estimation.wheel_ekf import RADIUS_BAND
+
+    estimator = WheelEKF(0.0, 0.0, 0.0, FILTER)
+    for k in range(1, 401):  # 20 s at 20 Hz
+        estimator.predict(10.0, 10.0, 0.05, now_s=0.05 * k)
+        if k % 2 == 0:
+            estimator.update_position(0.0, 0.0, capture_s=0.05 * k)
+    low, high = (b * FILTER.wheel_radius_m for b in RADIUS_BAND)
+    assert all(low - 1e-12 <= r <= high + 1e-12 for r in estimator.radii_m), estimator.radii_m
+    assert min(estimator.radii_m) < 0.3 * FILTER.wheel_radius_m  # it did run down to the band
