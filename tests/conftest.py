@@ -1,9 +1,8 @@
-"""The suite's two sets (`make test`, side by side): the tests that run against the wall
-clock, marked `realtime` here by file (real-time swarms and MAVLink links), run one at a time
-at normal priority, since another test's load would make them miss their deadlines (a late
-tick is what they judge, so it must be theirs); the others, judged in sim time (lockstep and
-batch runs), run on two workers (pytest-xdist, a whole file to a worker) at nice 10, on the
-CPU the first set leaves: they do not care how long a tick takes."""
+"""The suite's two phases (`make test`): most tests run on two workers (pytest-xdist, one
+per core, a whole file to a worker), then the tests that run against the wall clock run
+alone, one at a time, marked `realtime` here by file: real-time swarms and MAVLink links,
+whose deadlines another worker's load would make them miss (a late tick is what they judge,
+so it must be theirs). Lockstep and batch runs are judged in sim time and do not care."""
 
 from __future__ import annotations
 
