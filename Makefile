@@ -37,18 +37,11 @@ typecheck: $(STAMP_DEV)
 unit: $(STAMP_DEV)
 	$(BIN)/python -m pytest -q -m "not integration"
 
-# Two sets at once (tests/conftest.py): the tests judged against the wall clock one at a time
-# at normal priority, and beside them the tests judged in sim time on two workers at nice 10,
-# which take only the CPU the first leave. The wall-clock set's output is shown at the end.
-REALTIME_LOG := $(VENV)/realtime-tests.log
+# Two phases (tests/conftest.py): two workers for what is judged in sim time, then the tests
+# that run against the wall clock alone.
 test: lint typecheck $(STAMP_DEV)
-	@$(BIN)/python -m pytest -q -p no:cacheprovider --basetemp $(VENV)/pytest-realtime \
-		-m "realtime and not campaign" > $(REALTIME_LOG) 2>&1 & realtime=$$!; \
-	nice -n 10 $(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not campaign and not realtime"; \
-	simtime=$$?; wait $$realtime; wallclock=$$?; \
-	echo "-- the tests judged against the wall clock (run beside the above):"; \
-	cat $(REALTIME_LOG); \
-	[ $$simtime -eq 0 ] && [ $$wallclock -eq 0 ]
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not campaign and not realtime"
+	$(BIN)/python -m pytest -q -m "realtime and not campaign"
 
 # Repeated runs (N trials, N seeds, chaos, soak) that print their figures: tests/campaign/.
 # `make test` runs one short instance of each; these take tens of minutes.
