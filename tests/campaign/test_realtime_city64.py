@@ -27,12 +27,13 @@ def test_64_agents_in_real_time_on_a_city(tmp_path: Path) -> None:
     scenario = tmp_path / "city64.toml"
     scenario.write_text(city_toml())
     runs = ROOT / "runs" / "campaign" / tmp_path.name  # kept: the figures outlive the test
+    before = set(runs.iterdir()) if runs.exists() else set()  # earlier runs' folders
     result = subprocess.run(
         [sys.executable, "-m", "central.cli", "up", str(scenario), "--realtime", "--quiet",
          "--runs-dir", str(runs), "--wall-timeout-s", "1800"],
         cwd=ROOT, capture_output=True, text=True, timeout=2400, start_new_session=True,
     )  # fmt: skip
-    run_dir = next(p for p in runs.iterdir() if p.is_dir() and not p.is_symlink())
+    (run_dir,) = [p for p in set(runs.iterdir()) - before if p.is_dir() and not p.is_symlink()]
     print(f"\nrun folder: {run_dir}")
     summary = read_summary(run_dir)
     realtime = summary["realtime"]
