@@ -3,31 +3,16 @@ its motors only from readings of its own newest one (agent/health/deadlines.py).
 
 from __future__ import annotations
 
-import msgspec
-import numpy as np
-
 from messages.header import Header
-from messages.keys import Keys
-from messages.scenario import Scenario
 from messages.sim import Actuation, Sensors
-from sim.config import sim_config
 from sim.node import SimNode
+from tests.sim.test_faults import KEYS, node
 
-KEYS = Keys("a")
 H = Header(stamp_ns=0, sender="agent/1", seq=0)
 
 
 def _sim() -> SimNode:
-    scenario = msgspec.convert(
-        {
-            "name": "a",
-            "map": {"width_m": 10.0, "height_m": 10.0},
-            "vehicles": [{"id": 1, "x_m": 5.0, "y_m": 5.0}],
-            "sim": {"camera_dropout": 0.0, "encoder_std_radps": 0.0},
-        },
-        Scenario,
-    )
-    return SimNode(scenario, sim_config(scenario), KEYS, np.random.default_rng(0))
+    return node()  # two robots on an open field, no faults, no noise on the encoders
 
 
 def _step(sim: SimNode, tick: int, duty: float) -> Sensors:
