@@ -45,7 +45,6 @@ class WallShield:
         self.width_m, self.height_m = world.width_m, world.height_m
         known = [(b.xmin_m, b.ymin_m, b.xmax_m, b.ymax_m) for b in world.obstacles if b.known]
         self.boxes = np.array(known, dtype=float).reshape(-1, 4)
-        self.limited = 0  # ticks whose speed it cut
 
     def clearance_m(
         self, x_m: float, y_m: float, hits_xy: Sequence[tuple[float, float]] = ()
@@ -82,9 +81,6 @@ class WallShield:
             ahead = self.clearance_m(ax, ay, hits_xy)
             if ahead < floor and ahead < now:  # nearer, and past the margin
                 fraction = min(fraction, max(0.0, (now - floor) / (now - ahead)))
-        if fraction >= 1.0:
-            return speed_mps
-        self.limited += 1
         return speed_mps * fraction
 
 

@@ -11,10 +11,6 @@ from tests.sim.test_faults import KEYS, node
 H = Header(stamp_ns=0, sender="agent/1", seq=0)
 
 
-def _sim() -> SimNode:
-    return node()  # two robots on an open field, no faults, no noise on the encoders
-
-
 def _step(sim: SimNode, tick: int, duty: float) -> Sensors:
     sim.advance({1: Actuation(header=H, tick=tick, vehicle_id=1, duty_left=duty, duty_right=duty)})
     (reading,) = [m for k, m in sim.outputs() if k == KEYS.sensors(1)]
@@ -22,7 +18,7 @@ def _step(sim: SimNode, tick: int, duty: float) -> Sensors:
 
 
 def test_the_failsafe_stop_is_not_reported_as_the_agents_last_actuation() -> None:
-    sim = _sim()
+    sim = node()  # two robots on an open field, no faults, no encoder noise
     for tick in range(10):
         reading = _step(sim, tick, 0.8)
     assert reading.applied_tick == 9 and reading.wheel_left_radps > 1.0
@@ -35,7 +31,7 @@ def test_the_failsafe_stop_is_not_reported_as_the_agents_last_actuation() -> Non
 
 
 def test_an_overtaken_actuation_does_not_replace_the_newer_one() -> None:
-    sim = _sim()
+    sim = node()  # two robots on an open field, no faults, no encoder noise
     for tick in range(10):
         _step(sim, tick, 0.8)
     reading = _step(sim, 4, -0.8)  # tick 4's answer arriving after tick 9's
