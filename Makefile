@@ -13,6 +13,7 @@ $(BIN)/python:
 
 $(STAMP_RUN): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e .
+	$(BIN)/swarm warm
 	touch $@
 
 $(STAMP_DEV): pyproject.toml | $(BIN)/python
@@ -38,8 +39,10 @@ unit: $(STAMP_DEV)
 	$(BIN)/python -m pytest -q -m "not integration"
 
 # Two phases (tests/conftest.py): two workers for what is judged in sim time, then the tests
-# that run against the wall clock alone.
+# that run against the wall clock alone. First the numba kernels, once (swarm warm: 40 s
+# cold, 4 s warm), or every process that needs one compiles it at the same time.
 test: lint typecheck $(STAMP_DEV)
+	$(BIN)/swarm warm
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not campaign and not realtime"
 	$(BIN)/python -m pytest -q -m "realtime and not campaign"
 

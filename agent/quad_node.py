@@ -41,7 +41,7 @@ from agent.pipeline import NS
 from agent.pipeline.avoid import MIN_HORIZON_S
 from agent.pipeline.quad_estimate import QuadEstimation, own_quad_fixes
 from agent.planning.astar import PlanStatus
-from agent.planning.astar3d import WorldPath3D
+from agent.planning.astar3d import VoxelPlanner, WorldPath3D
 from agent.planning.flight_plan import FlightMapParams, FlightPlanner
 from agent.planning.flight_replan import remaining_path
 from agent.quad_reports import Flying, QuadOutbox, vec3
@@ -491,8 +491,10 @@ class QuadAgentNode:
         return self.outbox.actuation(stamp_ns, -1, (0.0, 0.0, 0.0, 0.0))[1]
 
     def warm_up(self) -> None:
-        """Compile the voxel search now, so that the first bid does not stall a tick."""
+        """Compile the voxel search and its map edits now (the edit on a throwaway 3x3x3
+        volume, so that this vehicle's map stays as it is): the first bid does not stall a tick."""
         self.planner.leg(self.start_m, (self.start_m[0], self.start_m[1], self.map_params.cruise_m))
+        VoxelPlanner(np.zeros((3, 3, 3), dtype=bool)).block(np.array([[1, 1, 1]]))
 
     # -- reports ---------------------------------------------------------------------------
     def _flying(self) -> Flying:

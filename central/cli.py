@@ -21,6 +21,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {  # name -> ("module[:function]", hel
     "resume": ("central.order_cli:resume", "let held vehicles go on with their task"),
     "release": ("central.order_cli:release", "give vehicles back to allocation, task dropped"),
     "plot": ("sim.plot", "draw a run: planned, true and estimated paths, deviation (PNG)"),
+    "warm": ("sim.warm", "compile the planners and allocators now (numba), not at the first run"),
     "router": ("central.router", "run the embedded Zenoh router"),
     "keys": ("central.keys_cli", "make a fleet's CA and certificates (TLS, access control)"),
     "sim": ("sim.process", "run the simulator of a scenario"),

@@ -31,7 +31,8 @@
 #                         deploy/README.md): copied to etc/zenswarm/keys/mavlink-signing.key
 #                         (0640 root:zenswarm), checked, and named in a new agent.toml
 #   --router zenohd|embedded   the vehicle router's binary (default zenohd if on PATH)
-#   --warm-cache          compile the numba planners into the cache now (first start warm)
+#   --warm-cache          compile the numba planners into the cache now (`swarm warm`;
+#                         the first start is warm)
 #   --role vehicle|ground
 set -eu
 
@@ -203,17 +204,9 @@ for name in $UNIT_NAMES; do unit "$name"; done
 # -- numba cache -------------------------------------------------------------------------------
 if [ "$WARM" = 1 ] && [ "$ROLE" = vehicle ]; then
     # from /, without PYTHONPATH: the installed package's kernels, not a checkout's
-    (cd / && env -u PYTHONPATH NUMBA_CACHE_DIR="$CACHE/numba" "$VENV/bin/python" -c '
-from importlib.resources import files
-from agent.config import agent_config
-from agent.node import AgentNode
-from messages.keys import Keys
-from messages.scenario import load_scenario_text
-text = files("sim").joinpath("scenarios/city_blocks.toml").read_text()
-scenario = load_scenario_text(text, "city_blocks.toml")
-config = agent_config(scenario, text)
-AgentNode(scenario.vehicles[0].id, scenario, config, Keys("warm")).warm_up()
-')
+    # a vehicle's kernels: both planners (its kind comes with the scenario), in parallel
+    (cd / && env -u PYTHONPATH NUMBA_CACHE_DIR="$CACHE/numba" \
+        "$VENV/bin/python" -m sim.warm --only ground flight)
     owner zenswarm:zenswarm "$CACHE"
     say "cache: planners compiled into $CACHE/numba"
 fi

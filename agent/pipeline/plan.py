@@ -75,7 +75,10 @@ class MapAndPlan:
     def warm_up(self, xy: tuple[float, float]) -> None:
         """Run every compiled planner once (numba compiles on first use, or loads its cache)."""
         plan_path(self.grid, xy, xy)
-        IncrementalPlanner(np.zeros((3, 3), dtype=bool), (2, 2)).plan((0, 0))
+        repair = IncrementalPlanner(np.zeros((3, 3), dtype=bool), (2, 2))
+        repair.plan((0, 0))
+        repair.add_obstacles([(1, 1)])  # and its repair of the search tree
+        repair.plan((0, 0))
 
     def update(self, inp: MapInput) -> MapOutput:
         """Add the range hits to the map; replan when one blocks the path ahead."""

@@ -298,30 +298,48 @@ def derivative(
     wind_mps: np.ndarray,
     thrust_scale: np.ndarray,
 ) -> np.ndarray:
-    """dX/dt of eq 12 plus the motor lag, for the 16-vector of `QuadrotorState.as_vector`."""
+    """dX/dt of eq 12 plus the motor lag, for the 16-vector of `QuadrotorState.as_vector`.
+
+    In scalars (floats, not 3-vectors): RK4 calls this four times a sub-step for every
+    quadrotor, and numpy's per-call cost on 3-vectors was most of the sim's time."""
     p = params
-    w = x[_ROTORS]
-    u1, u2, u3, u4 = rotor_wrench(p, w, thrust_scale)
-    omega_r = float(-w[0] + w[1] - w[2] + w[3])
-    dphi, dtheta, dpsi = x[_DPHI], x[_DTHETA], x[_DPSI]
+    phi, dphi, theta, dtheta, psi, dpsi, _, vx, _, vy, _, vz, w1, w2, w3, w4 = x.tolist()
+    s1, s2, s3, s4 = thrust_scale.tolist()
+    q1, q2, q3, q4 = s1 * w1 * w1, s2 * w2 * w2, s3 * w3 * w3, s4 * w4 * w4
+    b, lb = p.thrust_coefficient_ns2, p.arm_length_m * p.thrust_coefficient_ns2
+    u1, u2, u3 = b * (q1 + q2 + q3 + q4), lb * (q4 - q2), lb * (q3 - q1)
+    u4 = p.drag_coefficient_nms2 * (-q1 + q2 - q3 + q4)
+    omega_r = -w1 + w2 - w3 + w4
     jr = p.rotor_inertia_kgm2
-    body_z = rotation_body_to_world(x[_PHI], x[_THETA], x[_PSI])[:, 2]
-    velocity = x[[_DX, _DY, _DZ]]
-    accel = body_z * (u1 / p.mass_kg) - p.linear_drag_coefficient_nspm / p.mass_kg * (
-        velocity - wind_mps
+    # the body z axis in the world: the third column of R = Rz(psi) Ry(theta) Rx(phi)
+    cr, sr, cp, sp = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+    cy, sy = math.cos(psi), math.sin(psi)
+    zx, zy, zz = cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr
+    thrust = u1 / p.mass_kg
+    drag = p.linear_drag_coefficient_nspm / p.mass_kg
+    wx, wy, wz = wind_mps.tolist()
+    c1, c2, c3, c4 = command_radps.tolist()
+    tau = p.motor_time_constant_s
+    return np.array(
+        (
+            dphi,
+            (dtheta * dpsi * (p.iyy_kgm2 - p.izz_kgm2) + jr * omega_r * dtheta + u2) / p.ixx_kgm2,
+            dtheta,
+            (dphi * dpsi * (p.izz_kgm2 - p.ixx_kgm2) - jr * omega_r * dphi + u3) / p.iyy_kgm2,
+            dpsi,
+            (dphi * dtheta * (p.ixx_kgm2 - p.iyy_kgm2) + u4) / p.izz_kgm2,
+            vx,
+            zx * thrust - drag * (vx - wx),
+            vy,
+            zy * thrust - drag * (vy - wy),
+            vz,
+            zz * thrust - drag * (vz - wz) - p.gravity_mps2,
+            (c1 - w1) / tau,
+            (c2 - w2) / tau,
+            (c3 - w3) / tau,
+            (c4 - w4) / tau,
+        )
     )
-    accel[2] -= p.gravity_mps2
-    dx = np.empty(STATE_SIZE)
-    dx[[_PHI, _THETA, _PSI]] = (dphi, dtheta, dpsi)
-    dx[_DPHI] = (
-        dtheta * dpsi * (p.iyy_kgm2 - p.izz_kgm2) + jr * omega_r * dtheta + u2
-    ) / p.ixx_kgm2
-    dx[_DTHETA] = (dphi * dpsi * (p.izz_kgm2 - p.ixx_kgm2) - jr * omega_r * dphi + u3) / p.iyy_kgm2
-    dx[_DPSI] = (dphi * dtheta * (p.ixx_kgm2 - p.iyy_kgm2) + u4) / p.izz_kgm2
-    dx[[_X, _Y, _Z]] = velocity
-    dx[[_DX, _DY, _DZ]] = accel
-    dx[_ROTORS] = (command_radps - w) / p.motor_time_constant_s
-    return dx
 
 
 def rk4_step(

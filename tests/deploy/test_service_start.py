@@ -71,7 +71,12 @@ def test_installed_agent_starts_from_its_unit(tmp_path: Path, router: int) -> No
     cache = Path(unit_env["NUMBA_CACHE_DIR"])
     assert cache.is_relative_to(prefix)
     warmed = cache_files(cache)
-    assert any(name.endswith(".nbi") for name in warmed)  # install.sh --warm-cache filled it
+    # install.sh --warm-cache (swarm warm --only ground flight) filled it with both planners
+    # and their map edits: the ground robot's JPS+ and its incremental repair, the
+    # quadrotor's voxel search and its edit of the legal moves
+    indexed = {Path(name).name.split("-")[0] for name in warmed if name.endswith(".nbi")}
+    wanted = {"jps._search", "incremental._reopen", "astar3d._search", "astar3d._allowed_moves_at"}
+    assert wanted <= indexed, sorted(indexed)
     log = (tmp_path / "agent.log").open("wb")
     agent = subprocess.Popen(
         argv, cwd="/", env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True

@@ -27,14 +27,14 @@ def _check(code: int, stdout: str, summary: dict, vehicles: int) -> None:
         assert len(target["arrivals_s"]) == 1 and target["reach_error_m"] <= 0.2, target
 
 
-@pytest.mark.parametrize(
-    ("name", "vehicles"), [("ring_swap", 8), ("crossing", 4), ("street", 2)]
-)
+@pytest.mark.parametrize(("name", "vehicles"), [("crossing", 4), ("street", 2)])
 def test_symmetric_encounters_resolve_without_contact(
     name: str, vehicles: int, tmp_path: Path
 ) -> None:
-    """8 robots swapping sides on a ring, 4 meeting head-on at a crossing of the city map,
-    2 passing head-on in a 1.2 m street."""
+    """4 robots meeting head-on at a crossing of the city map, 2 passing head-on in a 1.2 m
+    street. The 8-robot ring runs across processes below with its neighbour links degraded
+    (the harder case) and with clean links in one process (tests/sim/test_shipped_scenarios.py),
+    so it is not run a third time here."""
     code, stdout, summary = run_up(SCENARIOS / f"{name}.toml", tmp_path / "runs")
     _check(code, stdout, summary, vehicles)
 
