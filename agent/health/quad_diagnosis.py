@@ -14,7 +14,8 @@ imu_gyro_bias            degraded   the same for the gyro bias (gyro_shift_radps
 gyro_noisy               degraded   gyro white-noise std (from second differences) above
                                     gyro_noise_max_radps
 baro_inconsistent        degraded   barometer minus estimated altitude, low-passed over
-                                    baro_time_constant_s, beyond baro_residual_max_m
+                                    baro_time_constant_s, its change since take-off beyond
+                                    baro_residual_max_m (or 4 sigma of the drift's)
 battery_sag              degraded   internal resistance from the voltage under load above
                                     sag_resistance_factor x nominal
 battery_low / _critical  deg./crit. charge below battery_low / battery_critical fraction
@@ -31,12 +32,20 @@ errors and re-learns after each yaw (it is held in world axes), so its healthy e
 (the IMU-bias experiment) but not reported. The gyro bias (the Mahony filter's integral, body
 axes) moves only by its random walk (1e-4 rad/s/sqrt(s): 1e-3 over 100 s) once settled, so a
 shift of 0.01 rad/s after settle_s of flight is a step (the issue's 0.02 rad/s). The gyro's
-white noise is 1.4e-3 rad/s per 250 Hz sample; 0.01 is 7 times that. The barometer's drift is
-a Gauss-Markov process of 0.1 m stationary std: 0.5 m is 5 sigma.
+white noise is 1.4e-3 rad/s per 250 Hz sample; 0.01 is 7 times that. The barometer reads
+the altitude plus a drift, a Gauss-Markov process of 0.5 m stationary std and T = 300 s
+correlation time: its offset at take-off is anything within about 1 m, so it is taken as the
+datum on the ground (the filtered residual there), as an autopilot zeroes its barometer at
+arming, and only its change since is judged. That change has std 0.5 sqrt(2 (1 - e^(-t/T)))
+after t s of flight (0.1 m after 6 s, 0.18 m after 20 s, 0.3 m after 60 s), so the bound is
+0.5 m or 4 of those sigma, whichever is larger: the baro_drift fault (0.3 m/s) passes it ~2 s
+after it starts. Judged against 0.5 m from the sensor's own zero, 1 healthy vehicle in 3 was
+reported (unknown_tower: -0.55 m at 21 s, with the estimate on the true height).
 """
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -66,6 +75,8 @@ class QuadDiagnosisParams:
     gyro_noise_every: int = 25
     baro_time_constant_s: float = 1.0
     baro_residual_max_m: float = 0.5
+    baro_drift_std_m: float = 0.5
+    baro_drift_time_constant_s: float = 300.0
     sag_resistance_factor: float = 3.0
     battery_low_fraction: float = 0.2
     battery_critical_fraction: float = 0.1
@@ -120,6 +131,7 @@ class QuadDiagnoser:
         self._gyro_history: deque[np.ndarray] = deque(maxlen=p.gyro_noise_window)
         self._gyro_new, self._gyro_noise_radps = 0, 0.0
         self._baro_residual_m: float | None = None
+        self._baro_datum_m: float | None = None  # the filtered residual at take-off
         self._last_fix_s: float | None = None
         self._last_s: float | None = None
         self.dead_rotor: int | None = None
@@ -190,6 +202,9 @@ class QuadDiagnoser:
         return out
 
     def _baro(self, o: QuadObservation) -> list[Condition]:
+        """The barometer's offset from the estimate is its datum while on the ground (as an
+        autopilot zeroes its barometer at arming); in flight, its change since then beyond
+        baro_residual_max_m, or beyond 4 sigma of what the drift does in that flight time."""
         if o.barometer_m is None or self._last_s is None:
             return []
         p = self.params
@@ -198,8 +213,16 @@ class QuadDiagnoser:
             self._baro_residual_m = residual
         alpha = min(1.0, (o.now_s - self._last_s) / p.baro_time_constant_s)
         self._baro_residual_m += alpha * (residual - self._baro_residual_m)
-        if abs(self._baro_residual_m) > p.baro_residual_max_m:
-            text = f"barometer {self._baro_residual_m:+.2f} m off the estimate"
+        if not o.airborne or self._airborne_since_s is None or self._baro_datum_m is None:
+            self._baro_datum_m = self._baro_residual_m
+            return []
+        change = self._baro_residual_m - self._baro_datum_m
+        flown_s = o.now_s - self._airborne_since_s
+        drift_m = p.baro_drift_std_m * math.sqrt(
+            2.0 * (1.0 - math.exp(-flown_s / p.baro_drift_time_constant_s))
+        )
+        if abs(change) > max(p.baro_residual_max_m, 4.0 * drift_m):
+            text = f"barometer {change:+.2f} m off the estimate since take-off"
             return [Condition("baro_inconsistent", "degraded", text)]
         return []
 

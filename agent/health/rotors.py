@@ -35,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agent.estimation.quad_rotation import cross
 from messages.scenario import QuadrotorSpec
 from messages.sim import ImuSample
 
@@ -115,7 +116,7 @@ class RotorEffectiveness:
             self._fz += accel[2] * h_s
             omega_r = float(-middle[0] + middle[1] - middle[2] + middle[3])
             rates = 0.5 * (gyro + np.asarray(self._last.gyro_radps) - gyro_bias_radps)
-            gyroscopic = np.cross(rates, self.inertia * rates) - q.rotor_inertia_kgm2 * omega_r * (
+            gyroscopic = cross(rates, self.inertia * rates) - q.rotor_inertia_kgm2 * omega_r * (
                 np.array([rates[1], -rates[0], 0.0])
             )
             self._coupling += gyroscopic * h_s

@@ -32,6 +32,13 @@ from messages.vehicle import Intent
 
 NS = 1_000_000_000
 MIN_HORIZON_S = 0.5  # the shortest look-ahead for conflicts, s (one safety horizon)
+# How long DRCA's manoeuvre goes on once its conflict test clears, for a vehicle whose tracker
+# turns in place (speed 0): that test depends on the vehicle's own velocity, which the
+# manoeuvre's first forward step changes, so without a hold the two alternated every 2-3
+# ticks (0.1-0.15 s): wheel setpoints jumping between 0 and full speed, the motors saturated,
+# and a healthy robot's wheel residual read as a fault (return_to_base). 0.3 s is longer than
+# that cycle; the brake below still guards every tick of it.
+TURN_HOLD_S = 0.3
 
 
 @dataclass(frozen=True)
@@ -145,6 +152,9 @@ class Avoidance:
         self.turning_speed_mps = pursuit.max_speed_mps
         self.base_params = avoider.params
         self.last = AvoidOutput(command=None)
+        # (until s, carrot, speed) of DRCA's last manoeuvre, kept TURN_HOLD_S for a tracker
+        # that turns in place
+        self._held: tuple[float, tuple[float, float], float] | None = None
 
     def _look_until_stop(self, remaining_m: float, speed_mps: float) -> None:
         """Conflicts are looked for until this vehicle stops at its goal, not beyond: once
@@ -184,10 +194,17 @@ class Avoidance:
             inp.now_s,
             lambda point: self.is_free_xy(float(point[0]), float(point[1])),
         )
-        active = result.active
+        active, held = result.active, self._held
         if active:
             carrot = (float(result.carrot_m[0]), float(result.carrot_m[1]))
-            speed, turn = steer_to(x, y, yaw, carrot, result.speed_mps, self.pursuit)
+            speed_mps = result.speed_mps
+            self._held = (inp.now_s + TURN_HOLD_S, carrot, speed_mps)
+        elif held is not None and inp.now_s < held[0] and command.speed_mps == 0:
+            (_, carrot, speed_mps), active = held, True  # a manoeuvre begun in a turn goes on
+        else:
+            self._held = None
+        if active:
+            speed, turn = steer_to(x, y, yaw, carrot, speed_mps, self.pursuit)
             command = dataclasses.replace(
                 command, speed_mps=speed, turn_rate_radps=turn, carrot_xy=carrot
             )

@@ -98,19 +98,32 @@ def test_battery_sag_is_the_resistance_under_load() -> None:
 
 
 def test_a_drifting_barometer_is_raised_past_half_a_metre() -> None:
-    """The residual is low-passed over 1 s: a barometer 0.4 m off never raises it, 0.8 m off
-    raises it once the filtered residual passes 0.5 m (ln(0.8 / 0.3) = 0.98 s from a
-    zero-residual start) plus the debounce."""
-    quiet = run(QuadDiagnoser(QuadrotorSpec()), 0.1)
-    assert first(quiet, "baro_inconsistent") is None
-    near = QuadDiagnoser(QuadrotorSpec())
-    run(near, 0.1)
-    assert first(run(near, 5.0, barometer_m=2.4), "baro_inconsistent") is None
-    far = QuadDiagnoser(QuadrotorSpec())
-    run(far, 0.1)
-    raised = first(run(far, 5.0, barometer_m=2.8), "baro_inconsistent")
-    assert raised is not None
-    assert abs(raised - 0.1 - (math.log(0.8 / 0.3) + 0.5)) <= 0.05
+    """The residual is low-passed over 1 s and judged from its value at take-off: a barometer
+    0.4 m further off in flight never raises it, 0.8 m further off raises it once the filtered
+    change passes 0.5 m (ln(0.8 / 0.3) = 0.98 s from the step) plus the debounce. The 4-sigma
+    drift bound is below 0.5 m over these 5 s of flight (0.5 sqrt(2 (1 - e^(-5/300))) = 0.09 m
+    of drift std), so 0.5 m is the bound here."""
+    offset = 0.7  # the barometer's own zero, 0.7 m off: the datum taken on the ground
+    for step_m, raises in ((0.4, False), (0.8, True)):
+        diagnoser = QuadDiagnoser(QuadrotorSpec())
+        assert first(run(diagnoser, 2.0, barometer_m=2.0 + offset), "baro_inconsistent") is None
+        trace = run(diagnoser, 5.0, airborne=True, barometer_m=2.0 + offset + step_m)
+        raised = first(trace, "baro_inconsistent")
+        assert (raised is not None) is raises, step_m
+        if raised is not None:
+            assert abs(raised - 2.0 - (math.log(0.8 / 0.3) + 0.5)) <= 0.05
+
+
+def test_a_barometer_off_by_its_turn_on_offset_is_not_a_fault() -> None:
+    """The sim's barometer starts anywhere within its 0.5 m-std drift (sim/vehicles/
+    quad_sensors.py): 0.9 m off on the ground, and unchanged in a minute of flight, it is
+    never raised; the same 0.9 m appearing in flight is."""
+    diagnoser = QuadDiagnoser(QuadrotorSpec())
+    run(diagnoser, 2.0, barometer_m=2.9)
+    assert first(run(diagnoser, 60.0, airborne=True, barometer_m=2.9), "baro_inconsistent") is None
+    late = QuadDiagnoser(QuadrotorSpec())
+    run(late, 2.0, barometer_m=2.0)
+    assert first(run(late, 5.0, airborne=True, barometer_m=2.9), "baro_inconsistent") is not None
 
 
 def test_battery_levels_and_camera_staleness() -> None:

@@ -1,5 +1,8 @@
 """Every shipped scenario, all nodes in one process: every target reached, zero contacts of
-any kind (vehicle-vehicle, vehicle-obstacle, map edge) from the sim's true poses."""
+any kind (vehicle-vehicle, vehicle-obstacle, map edge) from the sim's true poses, and no
+vehicle ever reports itself anything but ok (no shipped scenario injects a fault: any report
+is a false alarm; two were found this way, a wheel residual from avoidance chatter in
+return_to_base and a barometer judged from its own zero in unknown_tower)."""
 
 from __future__ import annotations
 
@@ -29,3 +32,5 @@ def test_the_scenario_completes_without_any_contact(path: Path) -> None:
     assert summary["vehicle_contact_count"] == 0, summary["vehicle_contacts"]
     assert summary["collisions"] == 0
     assert monitor.success
+    raised = [e for e in monitor.health_events if e["level"] != "ok"]
+    assert raised == [], raised
