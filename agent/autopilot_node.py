@@ -49,6 +49,15 @@ from messages.vehicle import Intent, Mode
 # Commands that hand a yielded vehicle back to the agent. Not Land: central sends it by itself
 # to a vehicle that reports critical, and a landing is the pilot's (or autopilot's) to fly.
 RESUMING_COMMANDS = (GoTo, FollowRoute, Hold, Release)
+# What the autopilot's link adds between a neighbour's move and this vehicle's answer: the
+# state it reads is up to a LOCAL_POSITION_NED period old, and its setpoint reaches the
+# autopilot up to a stream period late (the rates agent/links/mavlink.py asks and sends).
+# Two vehicles closing at their top speed close 2 v_max times that more than the avoider, on
+# the low-level link, plans for: its separation margin grows by as much. Without it, a
+# quadrotor passing one that hovered at its target came 0.62 m close (0.70 m is contact) in a
+# real-time MAVLink run of city3d (the avoider planned 0.80 m).
+LINK_STATE_PERIOD_S = 1.0 / 30.0
+LINK_SETPOINT_PERIOD_S = 1.0 / 20.0
 
 
 def estimate_of(reading: AutopilotReading) -> QuadEstimate:
@@ -78,6 +87,10 @@ class AutopilotQuadNode(QuadAgentNode):
         params: AutopilotParams | None = None,
     ):
         super().__init__(vehicle_id, scenario, config, keys)
+        lag_s = LINK_STATE_PERIOD_S + LINK_SETPOINT_PERIOD_S
+        margin_m = self.avoid_params.separation_margin_m + 2 * config.flight.max_speed_mps * lag_s
+        self.avoid_params = dataclasses.replace(self.avoid_params, separation_margin_m=margin_m)
+        self.avoider.params = self.avoid_params
         self.autopilot = AutopilotStage(vehicle_id, params or AutopilotParams())
         self.reading: AutopilotReading | None = None
         self.vision: list[VisionFix] = []  # camera fixes for the autopilot, this tick
