@@ -2,7 +2,9 @@
 per core, a whole file to a worker), then the tests that run against the wall clock run
 alone, one at a time, marked `realtime` here by file: real-time swarms and MAVLink links,
 whose deadlines another worker's load would make them miss (a late tick is what they judge,
-so it must be theirs). Lockstep and batch runs are judged in sim time and do not care."""
+so it must be theirs). Lockstep and batch runs are judged in sim time and do not care, nor do
+the autopilot emulator's own tests that step it by hand (sim/test_autopilot_flight.py) or
+read the launcher's flags (sim/test_launcher_mavlink.py)."""
 
 from __future__ import annotations
 
@@ -31,9 +33,7 @@ REALTIME_FILES = frozenset(
         "integration/test_sitl.py",
         "integration/test_supervision.py",
         "sim/test_autopilot.py",
-        "sim/test_autopilot_flight.py",
         "sim/test_autopilot_signing.py",
-        "sim/test_launcher_mavlink.py",
     }
 )
 
