@@ -40,9 +40,9 @@ unit: $(STAMP_DEV)
 
 # Two phases (tests/conftest.py): two workers for what is judged in sim time, then the tests
 # that run against the wall clock alone. First the numba kernels, once (swarm warm: 40 s
-# cold, 4 s warm), or every process that needs one compiles it at the same time.
-test: lint typecheck $(STAMP_DEV)
-	$(BIN)/swarm warm
+# cold, 4 s warm; beside mypy), or every process that needs one compiles it at the same time.
+test: lint $(STAMP_DEV)
+	$(BIN)/swarm warm & warm=$$!; $(BIN)/mypy; typed=$$?; wait $$warm && [ $$typed = 0 ]
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not campaign and not realtime"
 	$(BIN)/python -m pytest -q -m "realtime and not campaign"
 

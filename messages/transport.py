@@ -37,6 +37,7 @@ _LOG = logging.getLogger("zenswarm.transport")
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 DEFAULT_FLEET = "default"
+SCENARIO_RETRY_S = 0.2  # between two asks of the sim for its scenario
 RECONNECT = {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 1.5}
 
 
@@ -358,9 +359,18 @@ def obtain_scenario(
     if path:
         scenario, text = load_scenario(path)
         return scenario, text, path
+    # asked again until timeout_s: a query that no queryable matches yet ends at once, so a
+    # process started before the sim (or while it imports) would give up in milliseconds
+    deadline = time.monotonic() + timeout_s
     payload = query_one(session, keys.scenario, bytes, timeout_s)
+    while payload is None and time.monotonic() < deadline:
+        time.sleep(SCENARIO_RETRY_S)
+        payload = query_one(session, keys.scenario, bytes, max(0.1, deadline - time.monotonic()))
     if payload is None:
-        raise ScenarioError(f"no scenario file given and no simulator answered on {keys.scenario}")
+        raise ScenarioError(
+            f"no scenario file given and no simulator answered on {keys.scenario} "
+            f"in {timeout_s:g} s"
+        )
     text = payload.decode("utf-8")
     return load_scenario_text(text, keys.scenario), text, keys.scenario
 

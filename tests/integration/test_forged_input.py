@@ -51,7 +51,10 @@ class Forger:
         return Header(stamp_ns=stamp_ns, sender=sender, seq=self.seq)
 
     def put(self, key: str, message: Any) -> None:
-        self.session.put(key, encode(message))
+        # blocking, not Zenoh's default DROP: on a loaded machine a dropped forgery was never
+        # refused, and its refusal was missed from the counts (a false failure, seen once)
+        block = zenoh.CongestionControl.BLOCK
+        self.session.put(key, encode(message), congestion_control=block)
 
 
 def vehicle_state(header: Header, vehicle_id: int, visited: tuple[str, ...] = ()) -> VehicleState:
