@@ -20,6 +20,7 @@ from messages.transport import (
     DEFAULT_FLEET,
     install_stop_signals,
     router_config,
+    wait_for_stop,
     zenoh_reason,
 )
 from messages.transport import setup_logging as _setup_logging
@@ -67,7 +68,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     with session:
         token = session.liveliness().declare_token(Keys(args.fleet).alive("router", 0))
         _LOG.info("router listening on %s", ", ".join(listen))
-        stop.wait()
+        wait_for_stop(stop)
         token.undeclare()
     _LOG.info("router stopped")
     return 0

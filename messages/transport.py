@@ -38,6 +38,7 @@ _LOG = logging.getLogger("zenswarm.transport")
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 DEFAULT_FLEET = "default"
 SCENARIO_RETRY_S = 0.2  # between two asks of the sim for its scenario
+STOP_POLL_S = 0.2  # how often a process waiting for its stop looks (wait_for_stop)
 RECONNECT = {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 1.5}
 
 
@@ -330,6 +331,15 @@ def install_stop_signals(stop: threading.Event) -> None:
 
     signal.signal(signal.SIGTERM, handler)
     signal.signal(signal.SIGINT, handler)
+
+
+def wait_for_stop(stop: threading.Event) -> None:
+    """Block until `stop` is set, waking every STOP_POLL_S. Not stop.wait() alone: a signal
+    that the kernel delivers to one of Zenoh's threads does not interrupt the main thread's
+    untimed wait, so Python never ran the handler; a router took SIGTERM and kept running
+    until the test's SIGKILL 10 s later."""
+    while not stop.wait(STOP_POLL_S):
+        pass
 
 
 def query_one(session: zenoh.Session, key: str, message_type: Any, timeout_s: float = 2.0) -> Any:

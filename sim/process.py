@@ -42,6 +42,7 @@ from messages.transport import (
     install_stop_signals,
     obtain_scenario,
     run_client,
+    wait_for_stop,
 )
 from messages.validate import check_scenario
 from sim.config import sim_config
@@ -169,7 +170,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
             run_mavlink(shell, node, args, limit_s, verdict.observe)
             if not shell.stop.is_set():
                 verdict.close()
-            shell.stop.wait()
+            wait_for_stop(shell.stop)
         else:
             _run(shell, node, peers, scenario.success.time_limit_s, verdict)
     finally:
@@ -233,7 +234,7 @@ def _run(
     )
     if not shell.stop.is_set():
         verdict.close()
-    shell.stop.wait()
+    wait_for_stop(shell.stop)
 
 
 def _collect_lockstep(
