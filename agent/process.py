@@ -10,7 +10,7 @@ import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import msgspec
 import zenoh
@@ -43,6 +43,11 @@ from messages.transport import (
 )
 from messages.validate import check_scenario
 from messages.vehicle import Bid, Health, Intent, VehicleState
+
+if TYPE_CHECKING:  # imported at run time only where used: by the vehicle's kind and link
+    from agent.autopilot_serve import AutopilotNode
+    from agent.node import AgentNode
+    from agent.quad_node import QuadAgentNode
 
 _LOG = logging.getLogger("zenswarm.agent")
 CENTRAL_SENDER = "central/0"
@@ -251,36 +256,40 @@ def _check_settings(
 
 def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     defer_filterpy_stats()  # scipy.stats only if a filter's likelihood is ever read
-    from agent.autopilot_ground import AutopilotGroundNode
-    from agent.autopilot_node import AutopilotQuadNode
-    from agent.autopilot_serve import (
-        NotAQuadrotor,
-        make_autopilot_agent,
-        open_driver,
-        run_autopilot_loop,
-    )
     from agent.config import agent_config  # after NUMBA_CACHE_DIR is set (_merge)
     from agent.factory import make_agent
+
+    on_autopilot = args.link_kind == "mavlink"
+    if on_autopilot:  # pymavlink and the autopilot stage, only on an autopilot link
+        from agent.autopilot_serve import (
+            NotAQuadrotor,
+            make_autopilot_agent,
+            open_driver,
+            run_autopilot_loop,
+        )
 
     scenario, text, source = obtain_scenario(session, keys, args.scenario, args.connect_timeout_s)
     config = agent_config(scenario, text, source)
     check_scenario(scenario, text, source, config.inflation_margin_m)  # impossible: exit 2
-    if args.link_kind != "mavlink":
-        node = make_agent(args.vehicle_id, scenario, config, keys)
-    else:  # the flight controller flies: the autopilot stage
+    autopilot: AutopilotNode | None = None
+    sim_node: AgentNode | QuadAgentNode | None = None
+    if on_autopilot:  # the flight controller flies: the autopilot stage
         try:
-            node = make_autopilot_agent(
+            autopilot = make_autopilot_agent(
                 args.vehicle_id, scenario, config, keys, args.heartbeat_timeout_s
             )
         except NotAQuadrotor as err:
             print(f"swarm agent: --link {args.link_url}: {err}", file=sys.stderr)
             return 2
+    else:
+        sim_node = make_agent(args.vehicle_id, scenario, config, keys)
+    node = autopilot or sim_node
+    assert node is not None
     shell = Shell(session, keys, "agent", args.vehicle_id)
     if hasattr(node, "inbound"):  # its refusals count with the transport's, in Diagnostics
         node.inbound.rejections = shell.rejections
     install_stop_signals(shell.stop)
     link = SimLink(shell, args.vehicle_id)
-    on_autopilot = isinstance(node, AutopilotQuadNode | AutopilotGroundNode)
     if not on_autopilot:
         link.start(lambda _reading: None)
     shell.subscribe(keys.camera, CameraFrame)
@@ -292,11 +301,13 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     node.warm_up()  # compile or load the planners before the sim counts on this agent
     shell.announce()
     _LOG.info("agent %d up in fleet %s, link %s", args.vehicle_id, args.fleet, args.link_url)
-    if isinstance(node, AutopilotQuadNode | AutopilotGroundNode):
+    if autopilot is not None:
         driver = open_driver(args.link_url, args.vehicle_id, args.signing)
-        run_autopilot_loop(shell, node, driver, central_changes)
+        run_autopilot_loop(shell, autopilot, driver, central_changes)
         shell.close()
         return 0
+    assert sim_node is not None
+    node = sim_node
     link_watch, link_stopped = LinkWatch(node.config.link_timeout_s, time.monotonic()), False
     gate = StepGate()
     last_loop = time.monotonic()
