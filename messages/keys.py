@@ -113,6 +113,14 @@ class Keys:
     def bid_all(self) -> str:
         return f"{self.root}/vehicle/*/bid"
 
+    def sightings(self, vehicle_id: int) -> str:
+        """Agent -> central: Sightings (what its detection sensor saw of the free agents)."""
+        return f"{self.root}/vehicle/{vehicle_id}/sightings"
+
+    @property
+    def sightings_all(self) -> str:
+        return f"{self.root}/vehicle/*/sightings"
+
     # central, operator -> agent
     def command(self, vehicle_id: int) -> str:
         return f"{self.root}/vehicle/{vehicle_id}/command"

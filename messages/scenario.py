@@ -17,6 +17,8 @@ from typing import Annotated, Any, Literal, TypeVar
 
 import msgspec
 
+from messages.scenario_free import DetectionSpec, FreeAgentSpec
+
 PositiveFloat = Annotated[float, msgspec.Meta(gt=0)]
 NonNegativeFloat = Annotated[float, msgspec.Meta(ge=0)]
 T = TypeVar("T")
@@ -311,6 +313,8 @@ class Scenario(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=
     agent: dict[str, Any] = {}
     central: dict[str, Any] = {}
     quadrotor: QuadrotorSpec = QuadrotorSpec()
+    free_agents: tuple[FreeAgentSpec, ...] = ()  # moving targets (messages/scenario_free.py)
+    detection: DetectionSpec = DetectionSpec()
 
     def __post_init__(self) -> None:
         ids = [v.id for v in self.vehicles]

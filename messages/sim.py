@@ -25,6 +25,7 @@ from messages.bounds import (
 )
 from messages.header import Header
 from messages.scenario import FaultSpec
+from messages.sightings import SightingList, TrueFreeAgent
 
 
 class Clock(msgspec.Struct, frozen=True, kw_only=True):
@@ -134,6 +135,9 @@ class Sensors(msgspec.Struct, frozen=True, kw_only=True):
     # the sim's pace (Clock.lockstep), so that the agent publishes its streams (actuation,
     # state, intent) with the QoS of the run's mode (messages/topics.py Qos.stream)
     lockstep: bool = True
+    # the free agents its detection sensor saw at this reading (messages/sightings.py); it
+    # reads at the camera's rate, so () on the ticks between and when it saw nothing
+    sightings: SightingList = ()
 
 
 class Actuation(msgspec.Struct, frozen=True, kw_only=True):
@@ -163,10 +167,11 @@ class Fix(msgspec.Struct, frozen=True, kw_only=True):
     """One object seen by the overhead camera: a position in the world frame (m).
 
     z_m: its height (m, world z; 0 for what is on the ground). yaw_rad: a quadrotor's yaw as
-    seen by the camera (rad, [-pi, pi)), None for others.
+    seen by the camera (rad, [-pi, pi)), None for others. object_kind "free_agent": a moving
+    target (scenario [[free_agents]]), shown from its first sighting by a vehicle on.
     """
 
-    object_kind: Literal["vehicle", "target"]
+    object_kind: Literal["vehicle", "target", "free_agent"]
     object_id: Name
     x_m: Metres
     y_m: Metres
@@ -273,6 +278,7 @@ class Truth(msgspec.Struct, frozen=True, kw_only=True):
     vehicle_contact_count: int = 0
     crashes: tuple[Crash, ...] = ()
     timing: tuple[AgentTiming, ...] = ()  # per agent, about once a second (empty between)
+    free_agents: tuple[TrueFreeAgent, ...] = ()  # every free agent of the scenario, in order
 
 
 MAX_CONTACTS_LISTED = 100

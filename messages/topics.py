@@ -26,6 +26,7 @@ from messages.command import Command
 from messages.diag import Diagnostics
 from messages.keys import ROLES
 from messages.operator import RemoveTarget, VehicleOrder
+from messages.sightings import Sightings
 from messages.sim import (
     Actuation,
     CameraFrame,
@@ -191,6 +192,8 @@ TOPICS: tuple[Topic, ...] = (
     Topic("vehicle/{vid}/health", Health, Kind.PUBSUB, ("agent",), ("central", "operator"),
           own_publish=True),
     Topic("vehicle/{vid}/path", PathPlan, Kind.PUBSUB, ("agent",), ("operator",),
+          own_publish=True),
+    Topic("vehicle/{vid}/sightings", Sightings, Kind.PUBSUB, ("agent",), ("central", "operator"),
           own_publish=True),
     Topic("vehicle/{vid}/command", Command, Kind.PUBSUB, ("central",), ("agent", "operator"),
           own_subscribe=True),

@@ -93,6 +93,7 @@ def scenario_problems(
                     )
                 )
     problems += _target_problems(scenario, inflation_m, [v.id for v in fleet])
+    problems += _free_agent_problems(scenario)
     problems += [
         Problem(f"faults[{index}].vehicle", f"names vehicle {fault.vehicle}, {_left_out(count)}")
         for index, fault in enumerate(scenario.faults)
@@ -129,6 +130,28 @@ def _target_problems(scenario: Scenario, inflation_m: float, fleet: list[int]) -
                     f"{path}.for_vehicles", f"names vehicles {missing}, {_left_out(len(fleet))}"
                 )
             )
+    return problems
+
+
+def _free_agent_problems(scenario: Scenario) -> list[Problem]:
+    """A free agent's id taken by a vehicle, a target or another free agent; a start off the
+    map or within clearance_m / 2 of an obstacle or the map's edge (the distance the model
+    never comes closer than, sim/targets/free_agent.py: it must hold from the start)."""
+    problems: list[Problem] = []
+    taken = {str(v.id): "a vehicle's" for v in scenario.vehicles}
+    taken |= {t.id: "a target's" for t in scenario.targets}
+    for index, agent in enumerate(scenario.free_agents):
+        path = f"free_agents[{index}]"
+        if agent.id in taken:
+            problems.append(
+                Problem(f"{path}.id", f"free agent id {agent.id!r} is also {taken[agent.id]} id")
+            )
+        taken.setdefault(agent.id, "another free agent's")
+        found = point_problem(
+            path, f"free agent {agent.id}", agent.x_m, agent.y_m, scenario.map,
+            0.5 * agent.clearance_m,
+        )
+        problems += [found] if found else []
     return problems
 
 
