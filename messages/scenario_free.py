@@ -81,9 +81,7 @@ class GroundDetectionSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unkn
     report_ids: bool = True
 
 
-class DownwardDetectionSpec(
-    msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True
-):
+class DownwardDetectionSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
     """`[detection.quadrotor]`: a quadrotor's downward cone of half-angle half_angle_deg: it
     sees the ground within altitude x tan(half angle) of the point below it (boxes do not
     occlude it). Noise, probability and ids as for the ground sensor."""

@@ -38,6 +38,7 @@ from messages.sim import (
 from sim.config import SimConfig
 from sim.contacts import ContactEpisode, ContactTracker
 from sim.faults import FaultSchedule
+from sim.free_agents import FreeAgents
 from sim.quad_vehicle import (
     QuadFaults,
     SimQuad,
@@ -96,6 +97,7 @@ class SimNode:
     quads: dict[int, SimQuad] = field(default_factory=dict)  # the quadrotors, by id
     crashes: list[Crash] = field(default_factory=list)
     _imu: dict[int, tuple[Any, ...]] = field(default_factory=dict)  # last tick's IMU samples
+    _sightings: dict[int, Any] = field(default_factory=dict)  # this tick's, by vehicle
 
     def __post_init__(self) -> None:
         vp = self.scenario.vehicle
@@ -107,6 +109,7 @@ class SimNode:
             body_radius_m=vp.body_radius_m,
         )
         self.world = World(self.scenario.map)
+        self.free = FreeAgents.of(self.scenario)  # sim/free_agents.py: issue 12's targets
         self.stamper = Stamper("sim/0")
         self.dt_ns = int(round(self.config.dt_s * NS))
         self.camera_every = max(
@@ -156,7 +159,9 @@ class SimNode:
                 ),
             )
         )
+        self._sightings = {}  # the detection sensors read with the camera, before its frame
         if self.tick % self.camera_every == 0:
+            self._sightings = self.free.look_from(self, now)
             self._frames.append(self._camera_frame(now))
         latency_ns = int(self.config.camera_latency_s * NS)
         while self._frames and self._frames[0].capture_ns + latency_ns <= now:
@@ -220,6 +225,7 @@ class SimNode:
             ground[:, :, :2] = np.stack(tracks)
         flying = [self._step_quad(quad, now_s) for quad in self.quads.values()]
         self._check_contacts(now_s, ground, flying)
+        self.free.advance(now_s, self.config.dt_s)
         self.tick += 1
 
     def _check_contacts(
@@ -427,6 +433,7 @@ class SimNode:
             vehicle_contact_count=len(self.contacts.episodes),
             crashes=tuple(self.crashes),
             timing=self.timing,
+            free_agents=self.free.truth(self.time_s),
         )
 
     def _sensors(self, vehicle: SimVehicle, key: str, now: int) -> Sensors:
@@ -454,6 +461,7 @@ class SimNode:
             neighbour_delay_s=max((f.delay_s for f in radio), default=0.0),
             neighbour_drop_fraction=max((f.drop_fraction for f in radio), default=0.0),
             applied_tick=vehicle.applied_tick,
+            sightings=self._sightings.get(vid, ()),
         )
 
     def _quad_sensors(self, quad: SimQuad, key: str, now: int) -> Sensors:
@@ -474,6 +482,7 @@ class SimNode:
             battery_voltage_v=voltage_v,
             range_radius_m=self.config.range_radius_m,
             range_hits_xyz=self._quad_range_hits(quad),
+            sightings=self._sightings.get(quad.vehicle_id, ()),
         )
 
     def _quad_range_hits(self, quad: SimQuad) -> tuple[tuple[float, float, float], ...]:
@@ -521,7 +530,7 @@ class SimNode:
             ("target", t.id, t.x_m, t.y_m)
             for t in self.scenario.targets
             if self.time_s >= t.appear_at_s
-        ]
+        ] + self.free.camera_objects()
         for kind, object_id, x, y in seen:
             if self.rng.random() < self.config.camera_dropout:
                 continue

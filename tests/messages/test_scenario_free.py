@@ -66,7 +66,11 @@ def test_the_sections_decode_with_their_defaults() -> None:
     scenario = load_scenario_text(BASE + AGENTS + DETECTION)
     first, second = scenario.free_agents
     assert (first.id, first.x_m, first.y_m, first.yaw_rad, first.appear_at_s) == (
-        "F1", 2.0, 6.0, 0.5, 4.0
+        "F1",
+        2.0,
+        6.0,
+        0.5,
+        4.0,
     )
     assert (second.min_speed_mps, second.max_speed_mps, second.appear_at_s) == (0.3, 0.6, 0.0)
     ground = scenario.detection.ground
@@ -97,7 +101,7 @@ def _line_of(text: str, needle: str) -> int:
 @pytest.mark.parametrize(
     ("old", "new", "field"),
     [
-        ('x_m = 8.0\ny_m = 6.0\nmax', 'x_m = "east"\ny_m = 6.0\nmax', "free_agents[1].x_m"),
+        ("x_m = 8.0\ny_m = 6.0\nmax", 'x_m = "east"\ny_m = 6.0\nmax', "free_agents[1].x_m"),
         ("appear_at_s = 4.0", "appear_at_s = -1.0", "free_agents[0].appear_at_s"),
         ("max_speed_mps = 0.6", "max_speed_mps = inf", "free_agents[1].max_speed_mps"),
         ("max_speed_mps = 0.6", "max_sped_mps = 0.6", "free_agents[1].max_sped_mps"),
@@ -139,9 +143,7 @@ def test_speed_bounds_that_contradict_are_refused() -> None:
         ("x_m = 2.0\ny_m = 6.0", "x_m = 0.1\ny_m = 6.0", "free_agents[0].x_m", "edge"),
     ],
 )
-def test_impossible_free_agents_name_the_field(
-    old: str, new: str, field: str, needle: str
-) -> None:
+def test_impossible_free_agents_name_the_field(old: str, new: str, field: str, needle: str) -> None:
     text = (BASE + AGENTS).replace(old, new, 1)
     scenario = load_scenario_text(text, "bad.toml")
     with pytest.raises(ScenarioError) as err:
