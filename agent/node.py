@@ -32,6 +32,7 @@ from agent.pipeline.plan import MapAndPlan, MapInput
 from agent.pipeline.track import Tracking, TrackInput
 from agent.planning.astar import PlanStatus, WorldPath
 from agent.reports import Before, Outbox
+from agent.sightings import forward_sightings
 from messages.central import BidRequest
 from messages.command import FollowRoute, GoTo, Hold, Land, Release
 from messages.keys import Keys
@@ -122,6 +123,7 @@ class AgentNode:
                 case BidRequest():
                     out.append(self._bid(message))
         estimates = [self._estimate_and_map(reading) for reading in sensors]
+        out += forward_sightings(self.outbox.stamper, self.keys, self.vehicle_id, sensors)
         actuation = None
         if sensors:
             actuation = self._tick(sensors[-1], estimates[-1])

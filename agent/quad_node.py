@@ -45,6 +45,7 @@ from agent.planning.astar3d import VoxelPlanner, WorldPath3D
 from agent.planning.flight_plan import FlightMapParams, FlightPlanner
 from agent.planning.flight_replan import remaining_path
 from agent.quad_reports import Flying, QuadOutbox, vec3
+from agent.sightings import forward_sightings
 from messages.central import BidRequest
 from messages.command import FollowRoute, GoTo, Hold, Land, Release
 from messages.keys import Keys
@@ -205,6 +206,7 @@ class QuadAgentNode:
                     self._command(message)
                 case BidRequest():
                     out.append(self._bid(message))
+        out += forward_sightings(self.outbox.stamper, self.keys, self.vehicle_id, [reading])
         actuation = None
         if reading is not None:
             actuation = self._tick(reading)

@@ -24,6 +24,7 @@ from messages.admission import ClockGuard, Refusal, off_map, stamp_problem
 from messages.central import AddTarget
 from messages.codec import Rejections
 from messages.scenario import MapSpec
+from messages.sightings import Sightings
 from messages.sim import CameraFrame
 from messages.vehicle import Bid, Health, VehicleState
 
@@ -66,7 +67,7 @@ class CentralInbound:
         match message:
             case CameraFrame():
                 return self._frame(now_s, message)
-            case VehicleState() | Bid() | Health():
+            case VehicleState() | Bid() | Health() | Sightings():
                 if message.vehicle_id not in self.vehicle_ids:
                     known = ", ".join(str(v) for v in sorted(self.vehicle_ids))
                     return "unknown", f"vehicle {message.vehicle_id} is not in the fleet ({known})"

@@ -15,6 +15,7 @@ rounds (central/rounds.py), decisions (central/decide.py), commands and their ac
 from __future__ import annotations
 
 import logging
+from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -45,6 +46,7 @@ from messages.header import Stamper
 from messages.keys import Keys
 from messages.operator import RemoveTarget, VehicleOrder
 from messages.scenario import TargetSpec
+from messages.sightings import Sightings
 from messages.sim import CameraFrame
 from messages.vehicle import Bid, Health, Mode, VehicleState
 
@@ -72,6 +74,7 @@ class CentralNode:
     ) -> None:
         self.config, self.keys = config, keys
         self.board = Board(config.mode, config.objective)
+        self.sightings_heard: Counter[int] = Counter()  # by vehicle; tracking is issue 12's
         self.homing = Homing(config.return_to_base, dict(ranges_m or {}))
         self.target_specs = {t.id: t for t in targets}
         self.stamper = Stamper("central/0")
@@ -177,6 +180,8 @@ class CentralNode:
                     return self.commands.order(now_s, record, Land) + self.tick(now_s)
             case Bid():
                 self.rounds.on_bid(message)
+            case Sightings():
+                self.sightings_heard[message.vehicle_id] += 1
             case Health():
                 return self.health_policy.on_health(now_s, message) + self.tick(now_s)
             case AddTarget():

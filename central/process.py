@@ -31,6 +31,7 @@ from messages.central import AddTarget, CentralStatus, SetMode
 from messages.keys import Keys, id_from_key
 from messages.operator import RemoveTarget, VehicleOrder
 from messages.scenario import Scenario, largest_body_radius_m
+from messages.sightings import Sightings
 from messages.sim import CameraFrame, Clock, TickAnswer, TickBarrier
 from messages.transport import (
     Inbound,
@@ -134,6 +135,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     shell.subscribe(keys.state_all, VehicleState)
     shell.subscribe(keys.bid_all, Bid)
     shell.subscribe(keys.health_all, Health)
+    shell.subscribe(keys.sightings_all, Sightings)  # counted for now (issue 12: tracking)
     shell.subscribe(keys.central_command, SetMode)
     shell.subscribe(keys.central_targets, AddTarget)
     shell.subscribe(keys.central_remove_target, RemoveTarget)

@@ -21,6 +21,7 @@ from messages.central import Assignment, BidRequest
 from messages.command import FollowRoute, GoTo, Hold, Land, Release
 from messages.keys import Keys
 from messages.scenario import Scenario, largest_body_radius_m
+from messages.sightings import Sightings
 from messages.sim import Actuation, CameraFrame, Sensors, Truth
 from messages.vehicle import Bid, Health, Intent, PathPlan, VehicleState
 from sim.config import sim_config
@@ -94,7 +95,7 @@ class BatchRun:
                 case VehicleState():
                     self.monitor.feed(message)
                     self._deliver(self.central.handle(now_s, message))
-                case Bid():
+                case Bid() | Sightings():
                     self._deliver(self.central.handle(now_s, message))
                 case Health():
                     self.monitor.feed(message)
