@@ -259,3 +259,40 @@ def test_a_quadrotor_sees_the_ground_within_its_footprint() -> None:
             gap = math.hypot(state.x_m - x, state.y_m - y)
             if abs(gap - radius_m) > 1e-6:
                 assert (spec.id in ids) == (gap < radius_m), (gap, ids)
+
+
+def test_a_flying_quadrotors_sensors_carry_what_its_cone_sees() -> None:
+    """The sim's wiring of the downward cone: a quadrotor starting at z = 2 m (30 deg: a
+    footprint of 2 tan 30 = 1.155 m) has, in its first Sensors, the free agent 0.6 m off the
+    point below it and not the one 1.6 m off (both margins > 0.4 m, so the few cm the body
+    has fallen by the first reading do not matter); only F1 is spotted."""
+    text = """
+name = "quad-free"
+seed = 1
+[map]
+width_m = 10.0
+height_m = 10.0
+[[vehicles]]
+id = 4
+kind = "quadrotor"
+x_m = 5.0
+y_m = 5.0
+z_m = 2.0
+[[free_agents]]
+id = "F1"
+x_m = 5.6
+y_m = 5.0
+[[free_agents]]
+id = "F2"
+x_m = 5.0
+y_m = 3.4
+[sim]
+camera_dropout = 0.0
+"""
+    sim = make_sim(load_scenario_text(text))
+    out = sim.outputs()
+    (sensors,) = of_type(out, Sensors)
+    assert [s.target_id for s in sensors.sightings] == ["F1"]
+    assert [a.spotted for a in of_type(out, Truth)[0].free_agents] == [True, False]
+    (frame,) = of_type(out, CameraFrame)
+    assert [f.object_id for f in frame.fixes if f.object_kind == "free_agent"] == ["F1"]
