@@ -35,7 +35,7 @@ class BatchRun:
     def __init__(self, scenario: Scenario, seed: int | None = None) -> None:
         keys = Keys("batch")
         rng = np.random.default_rng(scenario.seed if seed is None else seed)
-        self.sim = SimNode(scenario, sim_config(scenario), keys, rng)
+        self.sim = SimNode(scenario, sim_config(scenario), keys, rng, free_seed=seed)
         config = agent_config(scenario)
         inflation_m = scenario.vehicle.body_radius_m + config.inflation_margin_m
         costs = PlannerCosts(scenario_grid(scenario.map, inflation_m))

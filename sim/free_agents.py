@@ -14,9 +14,10 @@ turns their results into messages. SimNode (sim/node.py) calls it:
 - `truth()` for Truth.
 
 Randomness, reproducible in lockstep: each free agent's motion draws from its own generator
-seeded (scenario seed, MOTION_STREAM, its index), each vehicle's sensor from (seed,
-SENSOR_STREAM, vehicle id). None draws from the sim's own generator, so a scenario without
-free agents runs exactly as before, and one agent's path does not depend on the others'.
+seeded (seed, MOTION_STREAM, its index), each vehicle's sensor from (seed, SENSOR_STREAM,
+vehicle id); the seed is the run's (`swarm sim --seed`, else the scenario's). None draws
+from the sim's own generator, so a scenario without free agents runs exactly as before, and
+one agent's path does not depend on the others'.
 """
 
 from __future__ import annotations
@@ -78,7 +79,8 @@ class FreeAgents:
     quad_ids: bool = True  # [detection.quadrotor] report_ids
 
     @classmethod
-    def of(cls, scenario: Scenario) -> FreeAgents:
+    def of(cls, scenario: Scenario, seed: int | None = None) -> FreeAgents:
+        """The scenario's free agents; seed: their generators' (None: the scenario's)."""
         ground, down = scenario.detection.ground, scenario.detection.quadrotor
         return cls(
             specs=scenario.free_agents,
@@ -96,7 +98,7 @@ class FreeAgents:
                 noise_std_m=down.noise_std_m,
                 detection_prob=down.detection_prob,
             ),
-            seed=scenario.seed,
+            seed=scenario.seed if seed is None else seed,
             ground_ids=ground.report_ids,
             quad_ids=down.report_ids,
         )

@@ -98,6 +98,7 @@ class SimNode:
     crashes: list[Crash] = field(default_factory=list)
     _imu: dict[int, tuple[Any, ...]] = field(default_factory=dict)  # last tick's IMU samples
     _sightings: dict[int, Any] = field(default_factory=dict)  # this tick's, by vehicle
+    free_seed: int | None = None  # the free agents' seed (sim/free_agents.py); None: scenario's
 
     def __post_init__(self) -> None:
         vp = self.scenario.vehicle
@@ -109,7 +110,7 @@ class SimNode:
             body_radius_m=vp.body_radius_m,
         )
         self.world = World(self.scenario.map)
-        self.free = FreeAgents.of(self.scenario)  # sim/free_agents.py: issue 12's targets
+        self.free = FreeAgents.of(self.scenario, self.free_seed)  # issue 12's moving targets
         self.stamper = Stamper("sim/0")
         self.dt_ns = int(round(self.config.dt_s * NS))
         self.camera_every = max(

@@ -142,7 +142,8 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     scenario, text, source = obtain_scenario(session, keys, args.scenario, 0.0)
     config = sim_config(scenario, text, source)
     seed = scenario.seed if args.seed is None else args.seed
-    node = SimNode(scenario, config, keys, np.random.default_rng(seed), lockstep=args.lockstep)
+    rng = np.random.default_rng(seed)
+    node = SimNode(scenario, config, keys, rng, lockstep=args.lockstep, free_seed=seed)
     shell = Shell(session, keys, "sim", 0)
     shell.set_lockstep(node.lockstep)
     install_stop_signals(shell.stop)

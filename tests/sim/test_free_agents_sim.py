@@ -124,11 +124,18 @@ def test_free_agents_stay_on_the_map_and_out_of_every_box() -> None:
 
 def test_the_trajectories_are_the_seeds_alone() -> None:
     """Two sims of one scenario, even with different generators of their own (the sim's
-    noise), give the free agents the same trajectories to the bit; another scenario seed
-    gives others (so the comparison can fail)."""
+    noise), give the free agents the same trajectories to the bit; another scenario seed, or
+    a run's own seed (`swarm sim --seed`), gives others (so the comparison can fail)."""
 
-    def trajectories(seed: int, sim_seed: int) -> list[tuple[Any, ...]]:
-        sim = make_sim(load_scenario_text(scenario_text(seed)), sim_seed)
+    def trajectories(seed: int, sim_seed: int, free_seed: int | None = None) -> list[Any]:
+        scenario = load_scenario_text(scenario_text(seed))
+        sim = SimNode(
+            scenario,
+            sim_config(scenario),
+            Keys("t"),
+            np.random.default_rng(sim_seed),
+            free_seed=free_seed,
+        )
         return [
             tuple((a.x_m, a.y_m, a.yaw_rad) for a in of_type(out, Truth)[0].free_agents)
             for out in run(sim, 300)
@@ -136,7 +143,9 @@ def test_the_trajectories_are_the_seeds_alone() -> None:
 
     first = trajectories(7, 0)
     assert first == trajectories(7, 99)
+    assert first == trajectories(7, 0, free_seed=7)
     assert first != trajectories(8, 0)
+    assert first != trajectories(7, 0, free_seed=8)
 
 
 def inside(x: float, y: float, box: tuple[float, float, float, float], grow_m: float) -> bool:
