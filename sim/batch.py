@@ -21,6 +21,7 @@ from messages.central import Assignment, BidRequest
 from messages.command import FollowRoute, GoTo, Hold, Land, Release
 from messages.keys import Keys
 from messages.scenario import Scenario, largest_body_radius_m
+from messages.sightings import Sightings
 from messages.sim import Actuation, CameraFrame, Sensors, Truth
 from messages.vehicle import Bid, Health, Intent, PathPlan, VehicleState
 from sim.config import sim_config
@@ -34,7 +35,7 @@ class BatchRun:
     def __init__(self, scenario: Scenario, seed: int | None = None) -> None:
         keys = Keys("batch")
         rng = np.random.default_rng(scenario.seed if seed is None else seed)
-        self.sim = SimNode(scenario, sim_config(scenario), keys, rng)
+        self.sim = SimNode(scenario, sim_config(scenario), keys, rng, free_seed=seed)
         config = agent_config(scenario)
         inflation_m = scenario.vehicle.body_radius_m + config.inflation_margin_m
         costs = PlannerCosts(scenario_grid(scenario.map, inflation_m))
@@ -94,7 +95,7 @@ class BatchRun:
                 case VehicleState():
                     self.monitor.feed(message)
                     self._deliver(self.central.handle(now_s, message))
-                case Bid():
+                case Bid() | Sightings():
                     self._deliver(self.central.handle(now_s, message))
                 case Health():
                     self.monitor.feed(message)
