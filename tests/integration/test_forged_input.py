@@ -37,6 +37,7 @@ from tests.integration.conftest import DEFAULT_SCENARIO, Processes, read_summary
 
 pytestmark = pytest.mark.integration
 HOUR_NS = 3600 * 10**9
+COUNTED_WITHIN_S = 30.0  # a bound on a loaded process's backlog, not on the refusal itself
 FORGED_SEQ = 10**6  # above any real sequence number of this short run
 
 
@@ -230,14 +231,6 @@ def test_forged_input_changes_nothing(processes: Processes, tmp_path: Path) -> N
         after = diagnostics(session, keys)
         assert roles <= set(after), "a process stopped answering"
         launcher = next(k for k in after if k.startswith("operator/up"))
-        added = {name: rose(before.get(name, after[name]), after[name]) for name in after}
-        report = {name: dict(sorted(c.items())) for name, c in added.items() if c}
-        print(
-            "rejections caused by the forged messages:",
-            json.dumps(
-                {n: {f"{k} {r}": v for (k, r), v in c.items()} for n, c in report.items()}, indent=1
-            ),
-        )
         expected = {
             "agent/1": [
                 ("central/bid_request", "invalid"),
@@ -267,8 +260,30 @@ def test_forged_input_changes_nothing(processes: Processes, tmp_path: Path) -> N
                 ("vehicle/1/state", "replay"),
             ],
         }
+        # a loaded process may still be working through its inbox when the forgeries have just
+        # gone out (seen: central, starved, had not yet reached the last of them): read the
+        # counts again, for at most COUNTED_WITHIN_S, until each expected refusal is in them
+        deadline = time.monotonic() + COUNTED_WITHIN_S
+        while True:
+            added = {name: rose(before.get(name, after[name]), after[name]) for name in after}
+            if time.monotonic() > deadline or all(
+                added.get(name, Counter())[w] >= 1
+                for name, wanted in expected.items()
+                for w in wanted
+            ):
+                break
+            time.sleep(0.5)
+            after = diagnostics(session, keys)
+        report = {name: dict(sorted(c.items())) for name, c in added.items() if c}
+        print(
+            "rejections caused by the forged messages:",
+            json.dumps(
+                {n: {f"{k} {r}": v for (k, r), v in c.items()} for n, c in report.items()}, indent=1
+            ),
+        )
+        assert roles <= set(after), "a process stopped answering"
         for name, wanted in expected.items():
-            missing = [w for w in wanted if added[name][w] < 1]
+            missing = [w for w in wanted if added.get(name, Counter())[w] < 1]
             assert not missing, (name, missing, report.get(name))
         status = query_one(session, keys.central_status, CentralStatus, 2.0)
         assert status is not None
