@@ -16,7 +16,7 @@ from typing import Any
 from messages.admission import CommandGate, Refusal, off_map, stamp_problem
 from messages.central import BidRequest
 from messages.codec import Rejections
-from messages.command import FollowRoute, GoTo, Hold, Land, Release
+from messages.command import Follow, FollowRoute, GoTo, Hold, Land, Release
 from messages.keys import Keys
 from messages.scenario import MapSpec
 from messages.sim import CameraFrame, Sensors
@@ -66,7 +66,7 @@ class AgentInbound:
                     if found:
                         return "off_map", found
                 return self._stamp(message.header.stamp_ns, clock_ns)
-            case GoTo() | FollowRoute() | Hold() | Land() | Release():
+            case GoTo() | FollowRoute() | Hold() | Land() | Release() | Follow():
                 if message.vehicle_id != self.vehicle_id:
                     return None  # the node ignores it (the transport refuses it on our key)
                 return self._command(message, clock_ns, last_command_id)
@@ -83,7 +83,7 @@ class AgentInbound:
 
     def _command(
         self,
-        command: GoTo | FollowRoute | Hold | Land | Release,
+        command: GoTo | FollowRoute | Hold | Land | Release | Follow,
         clock_ns: int | None,
         last_command_id: int,
     ) -> Refusal | None:

@@ -13,7 +13,7 @@ import enum
 from dataclasses import dataclass, field
 
 from agent.pipeline import NS
-from messages.command import FollowRoute, GoTo, Hold, Land, Release, RouteStop
+from messages.command import Follow, FollowRoute, GoTo, Hold, Land, Release, RouteStop
 from messages.vehicle import Mode
 
 
@@ -31,6 +31,7 @@ class Event(enum.Enum):
     STOP_REACHED = "stop_reached"  # a stop is reached, more remain: the next leg begins
     STOP_REACHED_CENTRAL_LOST = "stop_reached_central_lost"  # ... with central lost: failsafe
     CRITICAL_FAULT = "critical_fault"  # self-diagnosis found a critical fault
+    FOLLOW = "follow"  # command Follow: trail a moving target (issue 12)
 
 
 class Effect(enum.Enum):
@@ -41,6 +42,7 @@ class Effect(enum.Enum):
     FOLLOW = "follow"  # follow the new path
     STOP = "stop"  # follow nothing, drop the replanner; the task is kept
     DROP_TASK = "drop_task"  # as STOP, and forget the route and the task
+    START_FOLLOW = "start_follow"  # as STOP, then trail the task's target (pipeline/follow.py)
 
 
 @dataclass(frozen=True)
@@ -66,6 +68,7 @@ _ROWS: tuple[tuple[tuple[Mode, ...], Event, Mode | None, Effect], ...] = (
     (GOING,       Event.STOP_REACHED,              None,         Effect.START_LEG),
     (GOING,       Event.STOP_REACHED_CENTRAL_LOST, Mode.HOLDING, Effect.DROP_TASK),
     (NOT_LANDED,  Event.CRITICAL_FAULT,            Mode.LANDED,  Effect.DROP_TASK),
+    (ANY,         Event.FOLLOW,                    Mode.FOLLOWING, Effect.START_FOLLOW),
 )
 # fmt: on
 TRANSITIONS: dict[tuple[Mode, Event], Transition] = {
@@ -74,7 +77,7 @@ TRANSITIONS: dict[tuple[Mode, Event], Transition] = {
     for mode in modes
 }
 
-Command = GoTo | Hold | Land | FollowRoute | Release
+Command = GoTo | Hold | Land | FollowRoute | Release | Follow
 
 
 @dataclass
@@ -132,6 +135,10 @@ class Mission:
                 return self.on(Event.LAND)
             case Release():
                 return self.on(Event.RELEASE)
+            case Follow():
+                self.arrive_at_s, self.route, self.goal_xy = None, [], None
+                self.task_id = command.target_id
+                return self.on(Event.FOLLOW)
 
     def arrived(self, central_lost: bool) -> Effect:
         """The current stop is reached: note it, then go on to the next one, or stay there;

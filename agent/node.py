@@ -28,13 +28,14 @@ from agent.pipeline.avoid import Avoidance, AvoidInput, neighbour_from
 from agent.pipeline.control import Control, ControlInput
 from agent.pipeline.diagnose import DiagnoseInput, SelfDiagnosis
 from agent.pipeline.estimate import Estimate, EstimateInput, Estimation, ekf_params, own_fixes
+from agent.pipeline.follow import Following, FollowInput
 from agent.pipeline.plan import MapAndPlan, MapInput
 from agent.pipeline.track import Tracking, TrackInput
 from agent.planning.astar import PlanStatus, WorldPath
 from agent.reports import Before, Outbox
 from agent.sightings import forward_sightings
 from messages.central import BidRequest
-from messages.command import FollowRoute, GoTo, Hold, Land, Release
+from messages.command import Follow, FollowRoute, GoTo, Hold, Land, Release
 from messages.keys import Keys
 from messages.scenario import Scenario, find_vehicle
 from messages.sim import Actuation, CameraFrame, Sensors
@@ -70,6 +71,10 @@ class AgentNode:
         self.estimation = Estimation((start.x_m, start.y_m, start.yaw_rad), params)
         self.planning = MapAndPlan(scenario, vp.body_radius_m + config.inflation_margin_m)
         self.tracking = Tracking(config.pursuit)
+        max_wheel_mps = vp.max_wheel_speed_radps * vp.wheel_radius_m
+        self.following = Following(  # mode "following": the trailing law (issue 12)
+            scenario.follow, scenario.map, vp.axle_length_m, max_wheel_mps
+        )
         self.control = Control(config.wheel_pi, vp.max_wheel_speed_radps, vp.axle_length_m)
         self.shield = WallShield(scenario.map, vp.body_radius_m)
         self.diagnosis = SelfDiagnosis(config.diagnosis)
@@ -109,6 +114,7 @@ class AgentNode:
             match message:
                 case Sensors() if message.vehicle_id == self.vehicle_id:
                     sensors.append(message)
+                    self.following.add_sightings(message.sightings)
                     self.neighbours.set_radio(
                         message.neighbour_delay_s, message.neighbour_drop_fraction
                     )
@@ -116,7 +122,8 @@ class AgentNode:
                     self.neighbours.receive(message, (self.estimation.last_stamp_ns or 0) / NS)
                 case CameraFrame():
                     self.estimation.add_fixes(own_fixes(message, self.vehicle_id))
-                case GoTo() | Hold() | Land() | FollowRoute() | Release() if (
+                    self.following.add_frame(message)
+                case GoTo() | Hold() | Land() | FollowRoute() | Release() | Follow() if (
                     message.vehicle_id == self.vehicle_id
                 ):
                     self._command(message)
@@ -160,12 +167,16 @@ class AgentNode:
         track = self.tracking.step(TrackInput(estimate.pose, now_s, going, cautious, overloaded))
         if track.arrived:
             self._carry_out(self.mission.arrived(self.central_lost()))
+        neighbours, command = self._neighbours(now_s), track.command
+        if self.mission.mode == Mode.FOLLOWING:  # the trailing law stands for the carrot
+            others = tuple((float(n.position_m[0]), float(n.position_m[1])) for n in neighbours)
+            command = self.following.step(FollowInput(estimate.pose, now_s, others))
         avoided = self.avoidance.step(
             AvoidInput(
                 pose=estimate.pose,
                 velocity_xy_mps=estimate.velocity_xy_mps,
-                command=track.command,
-                neighbours=self._neighbours(now_s),
+                command=command,
+                neighbours=neighbours,
                 now_s=now_s,
             )
         )
@@ -228,7 +239,7 @@ class AgentNode:
         avoided = self.avoidance.last
         here = (estimate.x_m, estimate.y_m)
         command = avoided.command
-        moving = command is not None and self.mission.mode == Mode.GOING
+        moving = command is not None and self.mission.mode in (Mode.GOING, Mode.FOLLOWING)
         carrot = command.carrot_xy if command is not None else here
         velocity = estimate.velocity_xy_mps
         own = (self.avoidance.priority, self.avoidance.body_radius_m)
@@ -258,9 +269,11 @@ class AgentNode:
                     path.points_xy, self.planning.is_clear, now_s, self.mission.arrive_at_s
                 )
                 self.outbox.new_path = True
-            case Effect.STOP | Effect.DROP_TASK:
+            case Effect.STOP | Effect.DROP_TASK | Effect.START_FOLLOW:
                 self.tracking.stop()
                 self.planning.replanner = None
+                if effect is Effect.START_FOLLOW:
+                    self.following.start(self.mission.task_id)
 
     def _start_leg(self, path: WorldPath | None) -> None:
         """Head for the route's first stop (on `path` when one is already planned)."""

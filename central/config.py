@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 import msgspec
 
@@ -30,6 +30,9 @@ class CentralConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fi
     objective: for auction and routes, "minsum" (energy) or "minmax" (time).
     return_to_base: routes are closed tours; each unit flies home after its last target and
         lands there (central/homing.py).
+    reaction: what central does when a free agent's track is confirmed (issue 12, paper
+        II.C.4): "closest" sends the idle ground unit closest to it by path a Follow
+        (central/follow_policy.py); "none" leaves free agents alone (zones come later).
     """
 
     bid_deadline_s: Positive = 2.0
@@ -42,6 +45,7 @@ class CentralConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fi
     mode: CoordinationMode = "auto"
     objective: ObjectiveName = "minsum"
     return_to_base: bool = False
+    reaction: Literal["closest", "none"] = "closest"
 
 
 def central_config(scenario: Scenario, text: str = "", source: str = "<scenario>") -> CentralConfig:

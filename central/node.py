@@ -25,6 +25,7 @@ from central.allocate import euclidean_matrix
 from central.commands import Commands, Out
 from central.config import CentralConfig
 from central.decide import Decider, DecideSettings
+from central.follow_policy import FollowPolicy
 from central.health_policy import HealthPolicy
 from central.homing import Homing
 from central.journal import FleetRow, Snapshot, TargetRow, VehicleRow
@@ -71,8 +72,10 @@ class CentralNode:
         slot_spacing_m: float = 0.0,
         is_free: Callable[[float, float], bool] | None = None,
         approach: Callable[[Point, Point], Point] | None = None,
+        follow: FollowPolicy | None = None,
     ) -> None:
         self.config, self.keys = config, keys
+        self.follow = follow  # free agents: tracks and followers (central/follow_policy.py)
         self.board = Board(config.mode, config.objective)
         self.sightings_heard: Counter[int] = Counter()  # by vehicle; tracking is issue 12's
         self.homing = Homing(config.return_to_base, dict(ranges_m or {}))
@@ -172,6 +175,8 @@ class CentralNode:
             case CameraFrame():
                 board.sim_ns = max(board.sim_ns, message.capture_ns)
                 self._on_camera(message)
+                if self.follow is not None:
+                    self.follow.on_camera(message)
             case VehicleState():  # its stamp never moves the clock: only the sim's camera does
                 self._on_state(message)
                 self.homing.note_position(message.vehicle_id, (message.x_m, message.y_m))
@@ -182,6 +187,8 @@ class CentralNode:
                 self.rounds.on_bid(message)
             case Sightings():
                 self.sightings_heard[message.vehicle_id] += 1
+                if self.follow is not None:
+                    self.follow.on_sightings(message)
             case Health():
                 return self.health_policy.on_health(now_s, message) + self.tick(now_s)
             case AddTarget():
@@ -262,6 +269,8 @@ class CentralNode:
         self.health_policy.check_silence()
         out += self.stall.check(now_s)
         out += self._resynchronise(now_s)
+        if self.follow is not None:  # before any round: a unit sent to follow is not free
+            out += self.follow.tick(now_s, self.board, self.commands, self.free_vehicles())
         current = self.rounds.closing(now_s)
         if current is not None:
             out += self.decider.decide(now_s, current)

@@ -21,6 +21,7 @@ from central.allocate import warm_up_allocators
 from central.assignment.slots import slot_spacing_m
 from central.config import central_config
 from central.costs import PlannerCosts
+from central.follow_policy import follow_policy
 from central.inbound import CentralInbound
 from central.journal import JOURNAL_NAME, Journal
 from central.liveliness import PresenceDebounce
@@ -108,6 +109,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
         slot_spacing_m=slot_spacing_m(largest_body_radius_m(scenario)),
         is_free=costs.is_free,
         approach=costs.approach_point,
+        follow=follow_policy(scenario, central_config(scenario).reaction, costs.grid),
     )
     journal = open_journal(node, args.state_dir)
     lock = threading.Lock()  # the status queryable reads the node from Zenoh's thread

@@ -64,4 +64,13 @@ class Release(_CommandBase, frozen=True, kw_only=True, tag="release"):
     """Drop the task and stand still, free for another (a reallocation gave it nothing)."""
 
 
-Command = GoTo | Hold | Land | FollowRoute | Release
+class Follow(_CommandBase, frozen=True, kw_only=True, tag="follow"):
+    """Trail the free agent target_id (scenario [[free_agents]], issue 12) at the scenario's
+    `[follow] d_trail_m`, replacing any task: the agent estimates the target itself from the
+    camera's fixes of that id and its own sightings (agent/pipeline/follow.py) and reports
+    mode "following" with task_id = target_id until a Release, Hold, Land or new task."""
+
+    target_id: Name
+
+
+Command = GoTo | Hold | Land | FollowRoute | Release | Follow

@@ -17,6 +17,7 @@ from typing import Annotated, Any, Literal, TypeVar
 
 import msgspec
 
+from messages.scenario_follow import FollowSpec
 from messages.scenario_free import DetectionSpec, FreeAgentSpec
 
 PositiveFloat = Annotated[float, msgspec.Meta(gt=0)]
@@ -315,6 +316,7 @@ class Scenario(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=
     quadrotor: QuadrotorSpec = QuadrotorSpec()
     free_agents: tuple[FreeAgentSpec, ...] = ()  # moving targets (messages/scenario_free.py)
     detection: DetectionSpec = DetectionSpec()
+    follow: FollowSpec = FollowSpec()  # trailing a free agent (messages/scenario_follow.py)
 
     def __post_init__(self) -> None:
         ids = [v.id for v in self.vehicles]

@@ -16,9 +16,10 @@ from agent.planning.grid import scenario_grid
 from central.assignment.slots import slot_spacing_m
 from central.config import central_config
 from central.costs import PlannerCosts
+from central.follow_policy import follow_policy
 from central.node import CentralNode
 from messages.central import Assignment, BidRequest
-from messages.command import FollowRoute, GoTo, Hold, Land, Release
+from messages.command import Follow, FollowRoute, GoTo, Hold, Land, Release
 from messages.keys import Keys
 from messages.scenario import Scenario, largest_body_radius_m
 from messages.sightings import Sightings
@@ -48,6 +49,7 @@ class BatchRun:
             slot_spacing_m=slot_spacing_m(largest_body_radius_m(scenario)),
             is_free=costs.is_free,
             approach=costs.approach_point,
+            follow=follow_policy(scenario, central_config(scenario).reaction, costs.grid),
         )
         self.agents = {v.id: make_agent(v.id, scenario, config, keys) for v in scenario.vehicles}
         self.monitor = RunMonitor(scenario)
@@ -84,7 +86,7 @@ class BatchRun:
                         inbox.append(message)
                     if isinstance(message, CameraFrame):
                         self._deliver(self.central.handle(now_s, message))
-                case GoTo() | Hold() | Land() | FollowRoute() | Release():
+                case GoTo() | Hold() | Land() | FollowRoute() | Release() | Follow():
                     self.inboxes[message.vehicle_id].append(message)
                 case Actuation():
                     self.actuations[message.vehicle_id] = message

@@ -64,7 +64,7 @@ class SightingLike(Protocol):
     target_id (None if anonymous), x_m, y_m (world frame), stamp_s, sensor_id, noise_std_m."""
 
     @property
-    def target_id(self) -> int | None: ...
+    def target_id(self) -> int | str | None: ...
     @property
     def x_m(self) -> float: ...
     @property
@@ -99,7 +99,7 @@ class TrackEstimate:
     of [x, vx, y, vy]; speed_mps is V_free; nis: NIS of its last update (nan at birth)."""
 
     track_id: int
-    target_id: int | None
+    target_id: int | str | None
     status: TrackStatus
     stamp_s: float
     x_m: float
@@ -127,7 +127,7 @@ class _Entry:
 @dataclass
 class _Track:
     track_id: int
-    target_id: int | None
+    target_id: int | str | None
     base: FilterState | None  # None: the first entry is the birth fix
     kf: KalmanFilter
     speed_std_mps: float
