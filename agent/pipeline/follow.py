@@ -5,7 +5,13 @@ The vehicle estimates its target itself: a constant-velocity Kalman filter (filt
 same as central's, tracking/cv_filter.py) on the camera's fixes of that id (object_kind
 "free_agent") and on its own detection sensor's sightings of it. Each tick:
 
-1. the filter predicted to now gives the target's position and V_free = |velocity|;
+1. the filter predicted to now gives the target's position and velocity; V_free of eq. 3 is
+   taken as the velocity's component along the vehicle -> target axis (signed), not its
+   magnitude: then the vehicle, once aligned, has dD/dt = -k_Hd (D - d_trail) whatever way the
+   target goes. With the magnitude, a target crossing the axis or turning back toward the
+   vehicle (a random arc does) makes eq. 3 drive on at |V_free| while D shrinks: in the
+   follow run it drove into the target (D down to 0.01 m); for a target driving straight away
+   the two are equal;
 2. eq. 3-4 (agent/guidance/follow.py): K_Hd from D - d_trail, K_Hphi from the bearing error;
 3. eq. 5-7 (agent/guidance/potential_field.py): K_obst from the known boxes, the map's edges
    (four boxes just outside it) and the other vehicles (their Intents' positions);
@@ -169,13 +175,15 @@ class Following:
         target = self.estimate(inp.now_s)
         if target is None or target.age_s > self.spec.coast_s:
             return None
-        v_free = math.hypot(target.vx_mps, target.vy_mps)
+        x, y, yaw = inp.pose
+        dx, dy = target.x_m - x, target.y_m - y
+        distance = math.hypot(dx, dy)
+        v_free = (target.vx_mps * dx + target.vy_mps * dy) / distance if distance > 0 else 0.0
         terms = follow_terms(inp.pose, (target.x_m, target.y_m), v_free, self.params)
         k_obst = k_obst_mps(inp.pose, self.boxes, inp.others_xy, self.field)
         left, right = wheel_speeds_mps(terms.k_hd_mps, terms.k_hphi_mps, k_obst, self.max_wheel_mps)
         speed_mps = 0.5 * (left + right)
         turn_rate_radps = (right - left) / self.axle_length_m
-        x, y, yaw = inp.pose
         ahead_m = speed_mps * CARROT_S if abs(speed_mps) * CARROT_S > MIN_CARROT_M else MIN_CARROT_M
         heading = yaw + turn_rate_radps * CARROT_S
         carrot = (x + ahead_m * math.cos(heading), y + ahead_m * math.sin(heading))
