@@ -44,6 +44,7 @@ from messages.vehicle import HealthLevel
 _LOG = logging.getLogger("zenswarm.central")
 NS = 1_000_000_000
 CAMERA_SENSOR_ID = 0  # the overhead camera as a sensor (vehicle ids start at 1)
+MIN_NOISE_M = 1e-3  # a fix stated noiseless would make the innovation covariance singular
 
 
 @dataclass(frozen=True)
@@ -82,7 +83,6 @@ class FollowPolicy:
         self.grid_spec: GridSpec = grid.spec
         self.graph = grid_graph(~np.asarray(grid.inflated, dtype=bool), grid.spec.cell_m)
         self.follower_ids = frozenset(follower_ids)
-        self.camera_std_m = spec.camera_std_m
         self.pending: list[Seen] = []
         self.confirmed: dict[str, tuple[float, float, float]] = {}  # id -> (x, y, stamp_s)
         self.followers: dict[str, Follower] = {}
@@ -98,7 +98,7 @@ class FollowPolicy:
                     s.y_m,
                     s.stamp_ns / NS,
                     message.vehicle_id,
-                    s.noise_std_m,
+                    max(s.noise_std_m, MIN_NOISE_M),
                 )
             )
 
@@ -114,7 +114,7 @@ class FollowPolicy:
                         fix.y_m,
                         stamp_s,
                         CAMERA_SENSOR_ID,
-                        self.camera_std_m,
+                        max(frame.position_std_m, MIN_NOISE_M),
                     )
                 )
         seen, self.pending = self.pending, []

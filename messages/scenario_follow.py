@@ -33,8 +33,6 @@ class FollowSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_field
         agent/guidance/potential_field.py: vicinity, shape, gain and the singularities' guards).
     accel_psd_m2ps3: the target filter's white-acceleration density q (m^2/s^3), agent and
         central alike (tracking/cv_filter.py).
-    camera_std_m: the camera's noise per axis (m) that the target filters assume for its
-        fixes (the sim's [sim] camera_std_m is what it really is).
     coast_s: an agent drives on its filter's prediction for at most this long after its last
         fix of the target, then stands still (s).
     release_after_s: central releases a follower once nobody has seen its target for this long
@@ -52,6 +50,5 @@ class FollowSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_field
     min_distance_m: Distance = 0.01
     min_alpha_rad: Annotated[float, msgspec.Meta(gt=0, le=math.pi)] = 0.1
     accel_psd_m2ps3: Annotated[float, msgspec.Meta(gt=0, le=1e3)] = 0.5
-    camera_std_m: Annotated[float, msgspec.Meta(gt=0, le=100)] = 0.01
     coast_s: Duration = 2.0
     release_after_s: Duration = 10.0

@@ -120,7 +120,6 @@ class Following:
         self.params, self.field = follow_params(spec)
         self.boxes = field_boxes(world)
         self.axle_length_m, self.max_wheel_mps = axle_length_m, max_wheel_mps
-        self.camera_std_m = spec.camera_std_m
         self.target_id: str | None = None
         self.state: FilterState | None = None
         self.last_fix_s = -math.inf
@@ -136,11 +135,12 @@ class Following:
         self.target_id, self.state, self.last_fix_s = None, None, -math.inf
 
     def add_frame(self, frame: CameraFrame) -> None:
-        """The camera's fixes of the target (it shows a free agent once someone saw it)."""
+        """The camera's fixes of the target (it shows a free agent once someone saw it), with
+        the noise the frame states."""
         stamp_s = frame.capture_ns / NS
         for fix in frame.fixes:
             if fix.object_kind == "free_agent" and fix.object_id == self.target_id:
-                self._update(fix.x_m, fix.y_m, stamp_s, self.camera_std_m)
+                self._update(fix.x_m, fix.y_m, stamp_s, frame.position_std_m)
 
     def add_sightings(self, sightings: Iterable[TargetSighting]) -> None:
         """This vehicle's own sightings of the target (anonymous ones are not used)."""
