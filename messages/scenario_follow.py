@@ -6,7 +6,7 @@ and agent/guidance/potential_field.py FieldParams (eq. 5-7): the paper's gains (
 k_Hphi = R2D / 5, k_obst = 100). The paper's wheel speeds are in its robots' own units; on
 this project's small robots (0.45 m/s wheels, 0.15 m axle) k_Hphi = R2D / 5 m/s per rad
 saturates the turn at 0.04 rad of heading error, so a scenario for them sets smaller gains
-(the shipped follow test: tests/agent/test_follow_run.py).
+(the follow test: tests/sim/test_follow_batch.py).
 
 Imported by messages/scenario.py (which must not be imported from here: no cycle).
 """
