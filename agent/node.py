@@ -288,8 +288,8 @@ class AgentNode:
     def resync(self) -> None:
         """This process was not running for a while (frozen, starved): its task may have gone
         to others. It holds, keeping the task, until central confirms it (a new plan) or
-        releases it (issue 11, item 4)."""
-        if self.mission.mode in (Mode.GOING, Mode.BLOCKED):
+        releases it (issue 11, item 4); a follower too (its target may have a new one)."""
+        if self.mission.mode in (Mode.GOING, Mode.BLOCKED, Mode.FOLLOWING):
             self._carry_out(self.mission.on(Event.HOLD))
 
     def set_central_alive(self, alive: bool) -> None:
