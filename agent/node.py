@@ -274,6 +274,8 @@ class AgentNode:
                 self.planning.replanner = None
                 if effect is Effect.START_FOLLOW:
                     self.following.start(self.mission.task_id)
+                elif effect is Effect.DROP_TASK:
+                    self.following.stop()
 
     def _start_leg(self, path: WorldPath | None) -> None:
         """Head for the route's first stop (on `path` when one is already planned)."""
