@@ -9,26 +9,19 @@ import pytest
 from tests.sim.follow_run import BODY_RADIUS_M, run_follow
 from tests.sim.test_follow_batch import MAX_ERROR_M, MEAN_ERROR_M, SETTLE_S, SIM_S, UNSEEN_S
 
-pytestmark = pytest.mark.campaign
-SEEDS = range(1, 11)
+pytestmark = [pytest.mark.campaign, pytest.mark.timeout(1800)]  # one 120 s run: 10-60 s wall
 
 
-def test_follow_over_seeds() -> None:
-    failed = []
-    for seed in SEEDS:
-        f = run_follow(seed, SIM_S, SETTLE_S)
-        print(
-            f"seed {seed}: follower {f.follower}, mean {f.mean_error_m:.3f} m, max "
-            f"{f.max_error_m:.3f} m, closest D {f.min_distance_m:.2f} m, contacts "
-            f"{f.collisions}/{f.vehicle_contacts}/{f.crashes}, unseen {f.longest_unseen_s:.2f} s"
-        )
-        ok = (
-            f.mean_error_m <= MEAN_ERROR_M
-            and f.max_error_m <= MAX_ERROR_M
-            and f.collisions == f.vehicle_contacts == f.crashes == 0
-            and f.min_distance_m > 2 * BODY_RADIUS_M
-            and f.longest_unseen_s <= UNSEEN_S
-        )
-        if not ok:
-            failed.append(seed)
-    assert not failed, f"seeds out of bounds: {failed}"
+@pytest.mark.parametrize("seed", range(1, 11))
+def test_follow_over_seeds(seed: int) -> None:
+    f = run_follow(seed, SIM_S, SETTLE_S)
+    print(
+        f"seed {seed}: follower {f.follower}, mean {f.mean_error_m:.3f} m, max "
+        f"{f.max_error_m:.3f} m, closest D {f.min_distance_m:.2f} m, contacts "
+        f"{f.collisions}/{f.vehicle_contacts}/{f.crashes}, unseen {f.longest_unseen_s:.2f} s"
+    )
+    assert f.mean_error_m <= MEAN_ERROR_M
+    assert f.max_error_m <= MAX_ERROR_M
+    assert f.collisions == f.vehicle_contacts == f.crashes == 0
+    assert f.min_distance_m > 2 * BODY_RADIUS_M
+    assert f.longest_unseen_s <= UNSEEN_S
