@@ -38,6 +38,7 @@ NODE_MODULES = [
     "central/decide.py",
     "central/commands.py",
     "central/health_policy.py",
+    "central/follow_policy.py",
     "sim/node.py",
     "sim/monitor.py",
 ]
