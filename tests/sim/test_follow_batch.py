@@ -9,8 +9,9 @@ batch runner here; tests/integration/test_follow_process.py checks the real proc
 few seconds, and tests/campaign/test_follow_campaign.py repeats this over seeds.
 
 Figures at seed 1 (the commit that added this test): mean |D - d_trail| 0.037 m, max 0.137 m,
-closest D 0.86 m, no contact, the target never out of every sensor (0.0 s). Seeds 2, 5, 6:
-mean 0.040 / 0.051 / 0.039 m, max 0.133 / 0.183 / 0.155 m, same zeros.
+closest D 0.86 m, no contact, the target never out of every sensor (0.0 s). Over seeds 1-10
+(the campaign): mean 0.033-0.063 m, max 0.114-0.405 m (seeds 4 and 10: 0.405, 0.369 m),
+closest D 0.60-0.96 m, no contact, never out of sight.
 """
 
 from __future__ import annotations
