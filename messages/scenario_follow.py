@@ -32,7 +32,7 @@ class FollowSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_field
     d0_m, gamma, beta, k_obst, min_distance_m, min_alpha_rad: the potential field (eq. 5-7,
         agent/guidance/potential_field.py: vicinity, shape, gain and the singularities' guards).
     accel_psd_m2ps3: the target filter's white-acceleration density q (m^2/s^3), agent and
-        central alike (tracking/cv_filter.py).
+        central alike (agent/estimation/cv_filter.py).
     coast_s: an agent drives on its filter's prediction for at most this long after its last
         fix of the target, then stands still (s).
     release_after_s: central releases a follower once nobody has seen its target for this long

@@ -27,7 +27,6 @@ PURE_PACKAGES = [
     "sim/targets",
     "central/tracking",
     "central/surveillance",
-    "tracking",  # shared by central and the agents: maths only
 ]
 PURE_MODULES = ["agent/mission.py", "agent/bidding.py", "agent/reports.py"]
 NODE_MODULES = [
@@ -80,7 +79,7 @@ def test_no_transport_import(path: Path) -> None:
 @pytest.mark.parametrize("path", _pure(), ids=lambda p: str(p.relative_to(ROOT)))
 def test_pure_cores_import_only_maths(path: Path) -> None:
     stdlib = set(sys.stdlib_module_names)
-    own = {"agent", "central", "sim", "messages", "tracking"}
+    own = {"agent", "central", "sim", "messages"}
     extra = _imports(path) - stdlib - PURE_ALLOWED - own
     assert not extra, f"{path.name} imports {extra}"
     assert not ({"time", "random", "logging", "threading"} & _imports(path))

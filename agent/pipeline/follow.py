@@ -2,7 +2,7 @@
 carrot would come from, and hands avoidance (DRCA) a command like the tracker's.
 
 The vehicle estimates its target itself: a constant-velocity Kalman filter (filterpy, the
-same as central's, tracking/cv_filter.py) on the camera's fixes of that id (object_kind
+same as central's, agent/estimation/cv_filter.py) on the camera's fixes of that id (object_kind
 "free_agent") and on its own detection sensor's sightings of it. Each tick:
 
 1. the filter predicted to now gives the target's position and velocity; V_free of eq. 3 is
@@ -34,6 +34,8 @@ from dataclasses import dataclass
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
+from agent.estimation import cv_filter
+from agent.estimation.cv_filter import FilterState
 from agent.guidance.follow import FollowParams, follow_terms
 from agent.guidance.potential_field import FieldParams, k_obst_mps, wheel_speeds_mps
 from agent.guidance.pure_pursuit import GuidanceOutput
@@ -42,8 +44,6 @@ from messages.scenario import MapSpec
 from messages.scenario_follow import FollowSpec
 from messages.sightings import TargetSighting
 from messages.sim import CameraFrame
-from tracking import cv_filter
-from tracking.cv_filter import FilterState
 
 CARROT_S = 1.0  # s: how far along the commanded arc the carrot for DRCA is put
 MIN_CARROT_M = 0.05  # m: a carrot this far ahead when the law asks for no speed

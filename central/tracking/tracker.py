@@ -46,8 +46,8 @@ from filterpy.kalman import KalmanFilter
 from scipy.optimize import linear_sum_assignment
 from scipy.stats import chi2
 
-from tracking import cv_filter
-from tracking.cv_filter import FilterState
+from agent.estimation import cv_filter
+from agent.estimation.cv_filter import FilterState
 
 # Cost of a gated-out pair in the assignment (d^2 units; far above any gate).
 _FORBIDDEN = 1e12

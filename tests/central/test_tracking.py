@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from agent.estimation import cv_filter
 from central.tracking.tracker import MultiTargetTracker, TrackerParams, TrackStatus
 from sim.targets.detection import DownwardSensor, detect_downward
 from sim.targets.free_agent import BoxWorld, FreeAgentParams, FreeAgentState, step
-from tracking import cv_filter
 
 
 @dataclass(frozen=True)
