@@ -17,8 +17,8 @@ from messages.central import BidRequest
 from messages.command import GoTo
 from messages.vehicle import BidCost, Mode
 
-FREE_MODES = (Mode.IDLE, Mode.ARRIVED)
-BIDDING_MODES = (Mode.IDLE, Mode.ARRIVED, Mode.GOING, Mode.BLOCKED)
+FREE_MODES = (Mode.IDLE, Mode.ARRIVED, Mode.PATROLLING)  # a patrolling unit has no task
+BIDDING_MODES = (*FREE_MODES, Mode.GOING, Mode.BLOCKED)
 REUSE_BID_PATH_M = 0.05  # a bid's path is reused by the GoTo if the vehicle moved less than this
 
 Planner = Callable[[tuple[float, float], tuple[float, float]], WorldPath]

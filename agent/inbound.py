@@ -13,10 +13,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+from agent.patrol import zone_problem
+from agent.planning.grid import GridSpec
 from messages.admission import CommandGate, Refusal, off_map, stamp_problem
 from messages.central import BidRequest
 from messages.codec import Rejections
-from messages.command import FollowRoute, GoTo, Hold, Land, Release
+from messages.command import FollowRoute, GoTo, Hold, Land, Patrol, Release
 from messages.keys import Keys
 from messages.scenario import MapSpec
 from messages.sim import CameraFrame, Sensors
@@ -35,6 +37,7 @@ class AgentInbound:
 
     def __init__(self, vehicle_id: int, keys: Keys, world: MapSpec) -> None:
         self.vehicle_id, self.keys, self.world = vehicle_id, keys, world
+        self.spec = GridSpec.covering(world.width_m, world.height_m, world.cell_m)  # Patrol
         self.rejections = Rejections()  # the process puts the Shell's here
         self.commands = CommandGate()
 
@@ -66,7 +69,7 @@ class AgentInbound:
                     if found:
                         return "off_map", found
                 return self._stamp(message.header.stamp_ns, clock_ns)
-            case GoTo() | FollowRoute() | Hold() | Land() | Release():
+            case GoTo() | FollowRoute() | Hold() | Land() | Release() | Patrol():
                 if message.vehicle_id != self.vehicle_id:
                     return None  # the node ignores it (the transport refuses it on our key)
                 return self._command(message, clock_ns, last_command_id)
@@ -83,7 +86,7 @@ class AgentInbound:
 
     def _command(
         self,
-        command: GoTo | FollowRoute | Hold | Land | Release,
+        command: GoTo | FollowRoute | Hold | Land | Release | Patrol,
         clock_ns: int | None,
         last_command_id: int,
     ) -> Refusal | None:
@@ -91,6 +94,8 @@ class AgentInbound:
             found = self._off_map(f"goal {command.target_id}", command.x_m, command.y_m)
             if found:
                 return "off_map", found
+        if isinstance(command, Patrol) and (found := zone_problem(command, self.spec)):
+            return "invalid", found  # the zone does not fit this map
         if isinstance(command, FollowRoute):
             for stop in command.stops:
                 found = self._off_map(f"stop {stop.target_id}", stop.x_m, stop.y_m)

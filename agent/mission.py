@@ -13,7 +13,7 @@ import enum
 from dataclasses import dataclass, field
 
 from agent.pipeline import NS
-from messages.command import FollowRoute, GoTo, Hold, Land, Release, RouteStop
+from messages.command import FollowRoute, GoTo, Hold, Land, Patrol, Release, RouteStop
 from messages.vehicle import Mode
 
 
@@ -31,6 +31,7 @@ class Event(enum.Enum):
     STOP_REACHED = "stop_reached"  # a stop is reached, more remain: the next leg begins
     STOP_REACHED_CENTRAL_LOST = "stop_reached_central_lost"  # ... with central lost: failsafe
     CRITICAL_FAULT = "critical_fault"  # self-diagnosis found a critical fault
+    PATROL = "patrol"  # command Patrol: the task goes, the zone's loop begins (agent/patrol.py)
 
 
 class Effect(enum.Enum):
@@ -41,6 +42,7 @@ class Effect(enum.Enum):
     FOLLOW = "follow"  # follow the new path
     STOP = "stop"  # follow nothing, drop the replanner; the task is kept
     DROP_TASK = "drop_task"  # as STOP, and forget the route and the task
+    PATROL = "patrol"  # forget the route and the task, follow the zone's loop
 
 
 @dataclass(frozen=True)
@@ -52,6 +54,7 @@ class Transition:
 ANY = tuple(Mode)
 NOT_LANDED = tuple(m for m in Mode if m is not Mode.LANDED)
 GOING = (Mode.GOING,)
+MOVING = (Mode.GOING, Mode.PATROLLING)  # following a path
 # fmt: off
 _ROWS: tuple[tuple[tuple[Mode, ...], Event, Mode | None, Effect], ...] = (
     # from modes  event                            next mode     effect
@@ -66,6 +69,7 @@ _ROWS: tuple[tuple[tuple[Mode, ...], Event, Mode | None, Effect], ...] = (
     (GOING,       Event.STOP_REACHED,              None,         Effect.START_LEG),
     (GOING,       Event.STOP_REACHED_CENTRAL_LOST, Mode.HOLDING, Effect.DROP_TASK),
     (NOT_LANDED,  Event.CRITICAL_FAULT,            Mode.LANDED,  Effect.DROP_TASK),
+    (ANY,         Event.PATROL,                    Mode.PATROLLING, Effect.PATROL),
 )
 # fmt: on
 TRANSITIONS: dict[tuple[Mode, Event], Transition] = {
@@ -74,7 +78,7 @@ TRANSITIONS: dict[tuple[Mode, Event], Transition] = {
     for mode in modes
 }
 
-Command = GoTo | Hold | Land | FollowRoute | Release
+Command = GoTo | Hold | Land | FollowRoute | Release | Patrol
 
 
 @dataclass
@@ -98,7 +102,7 @@ class Mission:
             return Effect.NONE
         if transition.next_mode is not None:
             self.mode = transition.next_mode
-        if transition.effect is Effect.DROP_TASK:
+        if transition.effect in (Effect.DROP_TASK, Effect.PATROL):
             self.route, self.task_id, self.goal_xy = [], "", None
         elif transition.effect is Effect.START_LEG:
             stop = self.route[0]
@@ -132,6 +136,9 @@ class Mission:
                 return self.on(Event.LAND)
             case Release():
                 return self.on(Event.RELEASE)
+            case Patrol():
+                self.arrive_at_s = None
+                return self.on(Event.PATROL)
 
     def arrived(self, central_lost: bool) -> Effect:
         """The current stop is reached: note it, then go on to the next one, or stay there;

@@ -21,8 +21,9 @@ from agent.config import AgentConfig
 from agent.guidance.shield import WallShield
 from agent.health.deadlines import OVERLOADED, DeadlineMonitor
 from agent.inbound import AgentInbound
-from agent.mission import CentralWatch, Command, Effect, Event, Mission
+from agent.mission import MOVING, CentralWatch, Command, Effect, Event, Mission
 from agent.neighbours import NeighbourTable
+from agent.patrol import PatrolLoop, patrol_radius_m, plan_patrol, zone_mask
 from agent.pipeline import NS
 from agent.pipeline.avoid import Avoidance, AvoidInput, neighbour_from
 from agent.pipeline.control import Control, ControlInput
@@ -34,7 +35,7 @@ from agent.planning.astar import PlanStatus, WorldPath
 from agent.reports import Before, Outbox
 from agent.sightings import forward_sightings
 from messages.central import BidRequest
-from messages.command import FollowRoute, GoTo, Hold, Land, Release
+from messages.command import FollowRoute, GoTo, Hold, Land, Patrol, Release
 from messages.keys import Keys
 from messages.scenario import Scenario, find_vehicle
 from messages.sim import Actuation, CameraFrame, Sensors
@@ -83,6 +84,8 @@ class AgentNode:
         radio_rng = np.random.default_rng([abs(scenario.seed), vehicle_id])  # the radio's losses
         self.neighbours = NeighbourTable(vehicle_id, radio_rng)
         self.intent_period_ns = int(NS / config.avoidance.share_rate_hz)
+        self.detection = scenario.detection.ground  # its sector sets the patrol's lanes
+        self.patrol: PatrolLoop | None = None
 
     def _avoidance(self, priority: int, body_radius_m: float) -> Avoidance:
         settings = self.config.avoidance
@@ -116,7 +119,7 @@ class AgentNode:
                     self.neighbours.receive(message, (self.estimation.last_stamp_ns or 0) / NS)
                 case CameraFrame():
                     self.estimation.add_fixes(own_fixes(message, self.vehicle_id))
-                case GoTo() | Hold() | Land() | FollowRoute() | Release() if (
+                case GoTo() | Hold() | Land() | FollowRoute() | Release() | Patrol() if (
                     message.vehicle_id == self.vehicle_id
                 ):
                     self._command(message)
@@ -152,13 +155,15 @@ class AgentNode:
 
     def _tick(self, reading: Sensors, estimate: Estimate) -> tuple[str, Actuation]:
         """Stages 3-6 on the newest reading: track, avoid, control, diagnose; the actuation."""
-        now_s, going = reading.header.stamp_ns / NS, self.mission.mode == Mode.GOING
+        now_s, going = reading.header.stamp_ns / NS, self.mission.mode in MOVING
         # go gently while the radii are not learned yet, or while this agent cannot keep up
         # with its ticks (each late tick drives on older commands: paper V, degrade gracefully)
         overloaded = OVERLOADED in self.diagnosis.health.codes
         cautious = None in estimate.radius_ratios
         track = self.tracking.step(TrackInput(estimate.pose, now_s, going, cautious, overloaded))
-        if track.arrived:
+        if track.arrived and self.mission.mode is Mode.PATROLLING and self.patrol is not None:
+            self._follow_patrol(self.patrol.lap_xy)  # round again (agent/patrol.py)
+        elif track.arrived:
             self._carry_out(self.mission.arrived(self.central_lost()))
         avoided = self.avoidance.step(
             AvoidInput(
@@ -228,7 +233,7 @@ class AgentNode:
         avoided = self.avoidance.last
         here = (estimate.x_m, estimate.y_m)
         command = avoided.command
-        moving = command is not None and self.mission.mode == Mode.GOING
+        moving = command is not None and self.mission.mode in MOVING
         carrot = command.carrot_xy if command is not None else here
         velocity = estimate.velocity_xy_mps
         own = (self.avoidance.priority, self.avoidance.body_radius_m)
@@ -244,6 +249,8 @@ class AgentNode:
         effect = self.mission.command(command)
         if effect is Effect.START_LEG and isinstance(command, GoTo):
             self._start_leg(self.bidder.path_for(command, self.estimation.position_xy))
+        elif effect is Effect.PATROL and isinstance(command, Patrol):
+            self._start_patrol(command)
         elif effect is not None:
             self._carry_out(effect)
 
@@ -262,6 +269,21 @@ class AgentNode:
                 self.tracking.stop()
                 self.planning.replanner = None
 
+    def _start_patrol(self, command: Patrol) -> None:
+        """Plan the zone's loop and join it; a zone with no loop leaves the unit idle."""
+        self._carry_out(Effect.STOP)
+        zone, radius_m = zone_mask(command, self.grid.spec), patrol_radius_m(self.detection)
+        self.patrol = plan_patrol(self.grid, zone, radius_m, self.estimation.position_xy)
+        if self.patrol is None:
+            self.mission.on(Event.RELEASE)
+        else:
+            self._follow_patrol(self.patrol.first_xy)
+
+    def _follow_patrol(self, path_xy: np.ndarray) -> None:
+        now_s = (self.estimation.last_stamp_ns or 0) / NS
+        self.tracking.follow(path_xy, self.planning.is_clear, now_s, None)
+        self.outbox.new_path = True
+
     def _start_leg(self, path: WorldPath | None) -> None:
         """Head for the route's first stop (on `path` when one is already planned)."""
         here, goal = self.estimation.position_xy, self.mission.goal_xy
@@ -276,7 +298,7 @@ class AgentNode:
         """This process was not running for a while (frozen, starved): its task may have gone
         to others. It holds, keeping the task, until central confirms it (a new plan) or
         releases it (issue 11, item 4)."""
-        if self.mission.mode in (Mode.GOING, Mode.BLOCKED):
+        if self.mission.mode in (*MOVING, Mode.BLOCKED):
             self._carry_out(self.mission.on(Event.HOLD))
 
     def set_central_alive(self, alive: bool) -> None:

@@ -13,7 +13,7 @@ import numpy as np
 from agent.guidance.pure_pursuit import GuidanceOutput
 from agent.health.deadlines import DeadlineMonitor
 from agent.health.diagnosis import Diagnosis
-from agent.mission import Mission
+from agent.mission import MOVING, Mission
 from agent.pipeline import NS
 from agent.pipeline.estimate import Estimation
 from agent.pipeline.track import Tracking
@@ -187,7 +187,7 @@ def vehicle_state(
     pose), and the mission."""
     x, y, yaw = pose
     position_std = float(math.sqrt(max(np.linalg.eigvalsh(covariance[:2, :2]))))
-    guidance = guidance if mission.mode == Mode.GOING else None
+    guidance = guidance if mission.mode in MOVING else None
     carrot = guidance.carrot_xy if guidance is not None else (x, y)
     return VehicleState(
         header=header,

@@ -15,7 +15,7 @@ from typing import Any
 
 from central.homing import Homing
 from central.registry import Board, VehicleRecord
-from messages.command import FollowRoute, GoTo, Hold, Land, Release, RouteStop
+from messages.command import FollowRoute, GoTo, Hold, Land, Patrol, Release, RouteStop
 from messages.header import Stamper
 from messages.keys import Keys
 
@@ -58,6 +58,28 @@ class Commands:
         header = self.stamper.header(self.keys.command(record.vehicle_id), self.board.sim_ns)
         record.command = kind(
             header=header, vehicle_id=record.vehicle_id, command_id=self._new_id()
+        )
+        return self._issue(now_s, record)
+
+    def patrol(
+        self,
+        now_s: float,
+        record: VehicleRecord,
+        rows: int,
+        cols: int,
+        cell_m: float,
+        zone_runs: tuple[int, ...],
+    ) -> Out:
+        """Command the vehicle to patrol a zone (central/patrols.py; resent until acked)."""
+        header = self.stamper.header(self.keys.command(record.vehicle_id), self.board.sim_ns)
+        record.command = Patrol(
+            header=header,
+            vehicle_id=record.vehicle_id,
+            command_id=self._new_id(),
+            rows=rows,
+            cols=cols,
+            cell_m=cell_m,
+            zone_runs=zone_runs,
         )
         return self._issue(now_s, record)
 

@@ -30,6 +30,8 @@ class CentralConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fi
     objective: for auction and routes, "minsum" (energy) or "minmax" (time).
     return_to_base: routes are closed tours; each unit flies home after its last target and
         lands there (central/homing.py).
+    surveillance: the units with no task divide the free area and patrol their zones
+        (central/surveillance/policy.py); the division is redone when one leaves or joins.
     """
 
     bid_deadline_s: Positive = 2.0
@@ -42,6 +44,7 @@ class CentralConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fi
     mode: CoordinationMode = "auto"
     objective: ObjectiveName = "minsum"
     return_to_base: bool = False
+    surveillance: bool = False
 
 
 def central_config(scenario: Scenario, text: str = "", source: str = "<scenario>") -> CentralConfig:

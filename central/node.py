@@ -29,6 +29,7 @@ from central.health_policy import HealthPolicy
 from central.homing import Homing
 from central.journal import FleetRow, Snapshot, TargetRow, VehicleRow
 from central.operator import OperatorDesk, OperatorHooks
+from central.patrols import Patrols
 from central.registry import (
     BidRound,
     Board,
@@ -40,6 +41,7 @@ from central.registry import (
 )
 from central.rounds import Rounds
 from central.stall import StallWatch
+from central.surveillance.policy import SurveillancePolicy
 from messages.central import AddTarget, CentralStatus, SetMode
 from messages.command import Land, Release
 from messages.header import Stamper
@@ -58,7 +60,8 @@ class CentralNode:
     priorities: vehicle id -> priority for staggered arrivals. between: path lengths between
     points on central's map (default: straight lines). slot_spacing_m: how far apart (centre
     to centre, m) the units of a rendezvous stand around its target (0: on the target).
-    is_free(x_m, y_m): False inside an inflated obstacle of central's map (slots avoid it)."""
+    is_free(x_m, y_m): False inside an inflated obstacle of central's map (slots avoid it).
+    surveillance: the area-division policy ([central] surveillance; central/patrols.py)."""
 
     def __init__(
         self,
@@ -71,6 +74,7 @@ class CentralNode:
         slot_spacing_m: float = 0.0,
         is_free: Callable[[float, float], bool] | None = None,
         approach: Callable[[Point, Point], Point] | None = None,
+        surveillance: SurveillancePolicy | None = None,
     ) -> None:
         self.config, self.keys = config, keys
         self.board = Board(config.mode, config.objective)
@@ -114,6 +118,11 @@ class CentralNode:
         )
         self.operator = OperatorDesk(  # central/operator.py
             self.board.vehicles, self.board.targets, hooks, frozenset(self.target_specs)
+        )
+        self.patrols = (  # [central] surveillance: central/patrols.py
+            Patrols(surveillance, self.board, self.commands, self.free_vehicles)
+            if surveillance is not None
+            else None
         )
         self.settling: set[int] = set()  # after a restart: journaled vehicles not heard yet
         self.settle_until_s: float | None = None
@@ -267,6 +276,8 @@ class CentralNode:
             out += self.decider.decide(now_s, current)
         if self.board.round is None:
             out += self.rounds.open(now_s)
+        if self.patrols is not None:
+            out += self.patrols.step(now_s)
         out += self.commands.resend(now_s)
         return out
 

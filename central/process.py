@@ -26,6 +26,7 @@ from central.journal import JOURNAL_NAME, Journal
 from central.liveliness import PresenceDebounce
 from central.node import CentralNode
 from central.pacer import Pacer
+from central.patrols import surveillance_policy
 from central.watchdog import SilenceWatch
 from messages.central import AddTarget, CentralStatus, SetMode
 from messages.keys import Keys, id_from_key
@@ -98,8 +99,9 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     check_scenario(scenario, text, source, margin_m)  # an impossible one: exit 2, why said
     inflation_m = scenario.vehicle.body_radius_m + margin_m
     costs = PlannerCosts(scenario_grid(scenario.map, inflation_m))
+    config = central_config(scenario, text, source)
     node = CentralNode(
-        central_config(scenario, text, source),
+        config,
         keys,
         scenario.targets,
         {v.id: v.priority for v in scenario.vehicles},
@@ -108,6 +110,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
         slot_spacing_m=slot_spacing_m(largest_body_radius_m(scenario)),
         is_free=costs.is_free,
         approach=costs.approach_point,
+        surveillance=surveillance_policy(config, costs),
     )
     journal = open_journal(node, args.state_dir)
     lock = threading.Lock()  # the status queryable reads the node from Zenoh's thread

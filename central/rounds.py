@@ -19,8 +19,8 @@ from messages.header import Stamper
 from messages.keys import Keys
 from messages.vehicle import Bid, HealthLevel, Mode
 
-FREE_MODES = (Mode.IDLE, Mode.ARRIVED)
-ABLE_MODES = (Mode.IDLE, Mode.ARRIVED, Mode.GOING, Mode.BLOCKED)  # can take a new plan
+FREE_MODES = (Mode.IDLE, Mode.ARRIVED, Mode.PATROLLING)  # a patrolling unit has no task
+ABLE_MODES = (*FREE_MODES, Mode.GOING, Mode.BLOCKED)  # can take a new plan
 
 
 class Rounds:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import msgspec
 
 from messages.bounds import Metres, Name, Serial, StampNs, VehicleId
@@ -64,4 +66,26 @@ class Release(_CommandBase, frozen=True, kw_only=True, tag="release"):
     """Drop the task and stand still, free for another (a reallocation gave it nothing)."""
 
 
-Command = GoTo | Hold | Land | FollowRoute | Release
+# A zone's run lengths: at most this many (messages/zone.py); 4096 runs of up to 3 bytes in
+# msgpack are under 13 KB, far below a Zenoh sample's default size (64 KiB batches).
+ZONE_RUNS_MAX = 4096
+ZoneRuns = Annotated[
+    tuple[Annotated[int, msgspec.Meta(ge=0, le=2**31)], ...], msgspec.Meta(max_length=ZONE_RUNS_MAX)
+]
+GridSide = Annotated[int, msgspec.Meta(ge=1, le=100_000)]
+
+
+class Patrol(_CommandBase, frozen=True, kw_only=True, tag="patrol"):
+    """Patrol this zone (surveillance, paper II.C.4), over and over, replacing any task, until
+    another command comes. The zone is a set of cells of the scenario map's grid (rows x
+    cols cells of cell_m, from the map's origin; agent/planning/grid.py GridSpec.covering):
+    zone_runs are the run lengths of the row-major cells, alternately outside and inside the
+    zone, starting outside (messages/zone.py). An agent whose grid differs refuses it."""
+
+    rows: GridSide
+    cols: GridSide
+    cell_m: Annotated[float, msgspec.Meta(gt=0, le=1e3)]
+    zone_runs: ZoneRuns
+
+
+Command = GoTo | Hold | Land | FollowRoute | Release | Patrol

@@ -31,6 +31,7 @@ class Mode(enum.Enum):
     HOLDING = "holding"  # told to hold
     LANDED = "landed"  # told to land (ground robots: stopped, actuators off)
     BLOCKED = "blocked"  # has a task but no path to it
+    PATROLLING = "patrolling"  # no task: driving its surveillance zone's loop (Patrol)
 
 
 class HealthLevel(enum.Enum):

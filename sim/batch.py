@@ -17,8 +17,9 @@ from central.assignment.slots import slot_spacing_m
 from central.config import central_config
 from central.costs import PlannerCosts
 from central.node import CentralNode
+from central.patrols import surveillance_policy
 from messages.central import Assignment, BidRequest
-from messages.command import FollowRoute, GoTo, Hold, Land, Release
+from messages.command import FollowRoute, GoTo, Hold, Land, Patrol, Release
 from messages.keys import Keys
 from messages.scenario import Scenario, largest_body_radius_m
 from messages.sightings import Sightings
@@ -39,8 +40,9 @@ class BatchRun:
         config = agent_config(scenario)
         inflation_m = scenario.vehicle.body_radius_m + config.inflation_margin_m
         costs = PlannerCosts(scenario_grid(scenario.map, inflation_m))
+        central = central_config(scenario)
         self.central = CentralNode(
-            central_config(scenario),
+            central,
             keys,
             scenario.targets,
             {v.id: v.priority for v in scenario.vehicles},
@@ -48,6 +50,7 @@ class BatchRun:
             slot_spacing_m=slot_spacing_m(largest_body_radius_m(scenario)),
             is_free=costs.is_free,
             approach=costs.approach_point,
+            surveillance=surveillance_policy(central, costs),
         )
         self.agents = {v.id: make_agent(v.id, scenario, config, keys) for v in scenario.vehicles}
         self.monitor = RunMonitor(scenario)
@@ -84,7 +87,7 @@ class BatchRun:
                         inbox.append(message)
                     if isinstance(message, CameraFrame):
                         self._deliver(self.central.handle(now_s, message))
-                case GoTo() | Hold() | Land() | FollowRoute() | Release():
+                case GoTo() | Hold() | Land() | FollowRoute() | Release() | Patrol():
                     self.inboxes[message.vehicle_id].append(message)
                 case Actuation():
                     self.actuations[message.vehicle_id] = message

@@ -17,11 +17,12 @@ from typing import Any
 import msgspec
 
 from messages.central import Assignment
-from messages.command import FollowRoute, GoTo, Hold, Land, Release
+from messages.command import FollowRoute, GoTo, Hold, Land, Patrol, Release
 from messages.scenario import Scenario
 from messages.sim import Truth
 from messages.vehicle import Health, Mode, PathPlan, VehicleState
 from sim.event_order import ordered_events
+from sim.spotting import SpottingJudge
 
 NS = 1e9
 HISTORY_TICKS = 400  # truth kept to judge a late message at its own stamp (20 s at 20 Hz)
@@ -58,6 +59,7 @@ class RunMonitor:
     def __init__(self, scenario: Scenario) -> None:
         self.scenario = scenario
         self.radius_m = scenario.success.reach_radius_m
+        self.spotting = SpottingJudge(scenario)  # surveillance: every free agent spotted
         self.targets = {t.id: TargetProgress(t.id, t.x_m, t.y_m) for t in scenario.targets}
         self.truth: Truth | None = None
         self.states: dict[int, VehicleState] = {}
@@ -139,7 +141,7 @@ class RunMonitor:
                 self._ahead.append(message)  # judged when the truth of its stamp is here
             else:
                 self._judge(message)
-        elif isinstance(message, GoTo | FollowRoute | Release | Hold | Land):
+        elif isinstance(message, GoTo | FollowRoute | Release | Hold | Land | Patrol):
             self.commands_seen.setdefault((message.vehicle_id, message.command_id), self.sim_time_s)
 
     def _judge(self, message: VehicleState | Assignment) -> None:
@@ -171,6 +173,7 @@ class RunMonitor:
                     math.hypot(pose.x_m - before.x_m, pose.y_m - before.y_m)
                 )
         self.truth = truth
+        self.spotting.observe(truth)
         if len(self._history_ns) == HISTORY_TICKS:
             self._history.pop(self._history_ns[0], None)
         self._history_ns.append(truth.sim_time_ns)
@@ -340,7 +343,7 @@ class RunMonitor:
         """Every target reached (the run can end); with central's return_to_base, also every
         vehicle that visited a stop truly back within reach_radius_m of its start (the sim's
         true pose) and landed there."""
-        if len(self.reached()) != len(self.targets):
+        if len(self.reached()) != len(self.targets) or not self.spotting.complete:
             return False
         if not self.scenario.central.get("return_to_base", False):
             return True

@@ -28,6 +28,7 @@ from typing import Any
 from central.assignment.slots import RING_WIDENINGS, ring_radius_m, slot_spacing_m
 from messages.scenario import Scenario, TargetSpec, largest_body_radius_m
 from messages.sim import Truth
+from sim.spotting import SpottingJudge
 
 NS = 1e9
 AT_REST_M = 1e-3  # moved less than this (m) over one tick: standing still
@@ -58,6 +59,7 @@ class Referee:
         self.starts = {v.id: (v.x_m, v.y_m) for v in scenario.vehicles}
         self.flying = {v.id for v in scenario.vehicles if v.kind == "quadrotor"}
         self.home_required = bool(scenario.central.get("return_to_base", False))
+        self.spotting = SpottingJudge(scenario)  # surveillance: every free agent spotted
         self.truth: Truth | None = None
         self._previous: dict[int, tuple[float, float]] = {}
         self._at_rest: set[int] = set()
@@ -79,6 +81,7 @@ class Referee:
         }
         self._previous = {p.vehicle_id: (p.x_m, p.y_m) for p in truth.vehicles}
         self.truth = truth
+        self.spotting.observe(truth)
         for target_id, judgement in self.targets.items():
             if target_id not in appeared or judgement.reached_s is not None:
                 continue
@@ -106,7 +109,7 @@ class Referee:
 
     @property
     def complete(self) -> bool:
-        if len(self.reached()) != len(self.targets):
+        if len(self.reached()) != len(self.targets) or not self.spotting.complete:
             return False
         return not self.home_required or self._home()
 
@@ -138,6 +141,7 @@ class Referee:
             "reached": len(self.reached()),
             "targets": len(self.targets),
             "safe": self.safe,
+            "spotted_s": dict(self.spotting.spotted_s),
             "per_target": {
                 t: {
                     "reached_s": j.reached_s,

@@ -1,0 +1,78 @@
+"""Surveillance in central's loop: the idle pool's zones go to its units as Patrol commands.
+
+Each tick the pool is central's free vehicles (patrolling ones included) at their reported
+positions; the policy (central/surveillance/policy.py) divides again when the pool has
+changed and settled. A unit of the pool whose last command is not the Patrol of its current
+zone (it was released, held and released, or arrived and is free again) is sent it; central's
+commands resend it until it is acknowledged.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from typing import Any
+
+from central.commands import Commands, Out
+from central.config import CentralConfig
+from central.costs import PlannerCosts
+from central.registry import Board
+from central.surveillance.policy import SurveillancePolicy, Zones
+from messages.zone import zone_runs
+
+_LOG = logging.getLogger("zenswarm.central")
+
+
+class Patrols:
+    """free_vehicles(): the ids central may give work to now (Rounds.free_vehicles)."""
+
+    def __init__(
+        self,
+        policy: SurveillancePolicy,
+        board: Board,
+        commands: Commands,
+        free_vehicles: Callable[[], list[int]],
+    ) -> None:
+        self.policy, self.board, self.commands = policy, board, commands
+        self.free_vehicles = free_vehicles
+        self.sent: dict[int, tuple[Zones, Any]] = {}  # unit -> (zones, the Patrol sent)
+
+    def step(self, now_s: float) -> Out:
+        vehicles = self.board.vehicles
+        idle = {
+            v: (state.x_m, state.y_m)
+            for v in self.free_vehicles()
+            if (state := vehicles[v].state) is not None
+        }
+        zones = self.policy.update(now_s, idle)
+        if zones is not None:
+            _LOG.info(
+                "t=%.3f s: surveillance zones for %s, areas %s cells, largest/smallest %.3f",
+                self.board.sim_ns / 1e9,
+                list(zones.unit_ids),
+                zones.divided_areas_cells.tolist(),
+                zones.balance_ratio,
+            )
+        zones = self.policy.zones
+        out: Out = []
+        if zones is None:
+            return out
+        spec = self.policy.grid.spec
+        for unit_id in zones.unit_ids:
+            record = vehicles[unit_id]
+            sent = self.sent.get(unit_id)
+            if unit_id not in idle or (
+                sent is not None and sent[0] is zones and record.command is sent[1]
+            ):
+                continue
+            runs = zone_runs(zones.zone(unit_id).ravel().tolist())
+            out += self.commands.patrol(now_s, record, spec.rows, spec.cols, spec.cell_m, runs)
+            self.sent[unit_id] = (zones, record.command)
+        return out
+
+
+def surveillance_policy(config: CentralConfig, costs: PlannerCosts) -> SurveillancePolicy | None:
+    """The policy when the scenario's `[central] surveillance` is on (it needs the map)."""
+    if not config.surveillance or costs.grid is None:
+        return None
+    return SurveillancePolicy(costs.grid)
