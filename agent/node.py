@@ -86,6 +86,7 @@ class AgentNode:
         self.intent_period_ns = int(NS / config.avoidance.share_rate_hz)
         self.detection = scenario.detection.ground  # its sector sets the patrol's lanes
         self.patrol: PatrolLoop | None = None
+        self.patrol_piece = 0  # 0: the lead-in, then the loop's pieces in turn
 
     def _avoidance(self, priority: int, body_radius_m: float) -> Avoidance:
         settings = self.config.avoidance
@@ -162,7 +163,7 @@ class AgentNode:
         cautious = None in estimate.radius_ratios
         track = self.tracking.step(TrackInput(estimate.pose, now_s, going, cautious, overloaded))
         if track.arrived and self.mission.mode is Mode.PATROLLING and self.patrol is not None:
-            self._follow_patrol(self.patrol.lap_xy)  # round again (agent/patrol.py)
+            self._follow_patrol(self.patrol_piece + 1)  # the next piece (agent/patrol.py)
         elif track.arrived:
             self._carry_out(self.mission.arrived(self.central_lost()))
         avoided = self.avoidance.step(
@@ -277,11 +278,12 @@ class AgentNode:
         if self.patrol is None:
             self.mission.on(Event.RELEASE)
         else:
-            self._follow_patrol(self.patrol.first_xy)
+            self._follow_patrol(0)
 
-    def _follow_patrol(self, path_xy: np.ndarray) -> None:
-        now_s = (self.estimation.last_stamp_ns or 0) / NS
-        self.tracking.follow(path_xy, self.planning.is_clear, now_s, None)
+    def _follow_patrol(self, piece: int) -> None:
+        assert self.patrol is not None
+        now_s, self.patrol_piece = (self.estimation.last_stamp_ns or 0) / NS, piece
+        self.tracking.follow(self.patrol.piece(piece), self.planning.is_clear, now_s, None)
         self.outbox.new_path = True
 
     def _start_leg(self, path: WorldPath | None) -> None:
