@@ -15,6 +15,7 @@ from rich.text import Text
 
 from messages.scenario import Scenario
 from sim.monitor import RunMonitor
+from sim.spotting import SpottingJudge
 
 PLAIN_EVERY_S = 2.0  # wall seconds between progress lines when not on a terminal
 
@@ -107,10 +108,19 @@ class Reporter:
         late = sum(t["late"] for t in timing) if timing else summary["late_ticks"]
         self.console.print(
             f"[{colour}]{outcome}[/{colour}]: {count}/{total} "
-            f"targets reached in {monitor.sim_time_s:.1f} s of sim time "
+            f"targets reached{_spotted(monitor.spotting)} "
+            f"in {monitor.sim_time_s:.1f} s of sim time "
             f"({late} late ticks, {summary['collisions']} obstacle contacts, "
             f"{summary['vehicle_contact_count']} vehicle contacts)"
         )
+
+
+def _spotted(spotting: SpottingJudge) -> str:
+    """The count of free agents spotted, for a surveillance scenario (sim/spotting.py)."""
+    if not spotting.required:
+        return ""
+    seen = len(spotting.required & set(spotting.spotted_s))
+    return f", {seen}/{len(spotting.required)} free agents spotted"
 
 
 class _Progress:

@@ -14,8 +14,11 @@ from messages.scenario import load_scenario
 from sim.batch import BatchRun
 
 # city3d's run here would be, tick for tick, the one tests/sim/test_batch_quad.py makes (same
-# nodes, same seed) and judges on all of this and more: not made twice
-MADE_ELSEWHERE = {"city3d"}
+# nodes, same seed) and judges on all of this and more: not made twice; surveillance runs
+# until its last free agent is spotted (about 60 s of sim time): judged the same way, on three
+# seeds, in tests/campaign/test_surveillance_scenario.py, and shortened in
+# tests/sim/test_surveillance_run.py
+MADE_ELSEWHERE = {"city3d", "surveillance"}
 SCENARIOS = sorted(
     path
     for path in (Path(__file__).resolve().parents[2] / "sim" / "scenarios").glob("*.toml")

@@ -74,6 +74,8 @@ def test_a_free_agent_appearing_in_a_patrolled_zone_is_spotted_in_time(run) -> N
     assert spotted_s is not None and spotted_s <= bound_s
     assert truth.collisions == 0 and truth.vehicle_contact_count == 0
     assert batch.monitor.success  # the scenario's own verdict: every free agent spotted
+    raised = [e for e in batch.monitor.health_events if e["level"] != "ok"]
+    assert raised == [], raised  # no fault injected: any report is a false alarm
 
 
 def test_every_idle_unit_patrols_its_own_zone(run) -> None:
