@@ -1,7 +1,7 @@
 """The shipped surveillance scenario in one process (sim/batch.py), three seeds (the free
 agents' paths and every noise change with the seed): every free agent spotted within the time
 limit, zero contacts, no false alarm, one division (no unit ever has a task), and each unit
-round its loop more than once. Prints, per seed, when each free agent was spotted (and how
+on its loop at no less than half the cruise speed (MIN_LAPS_PER_S). Prints, per seed, when each free agent was spotted (and how
 long after it appeared) and each unit's laps and mean speed.
 
 Run: `make campaign`, or `pytest -q -s -m campaign tests/campaign/test_surveillance_scenario.py`.
@@ -18,10 +18,9 @@ from sim.batch import BatchRun
 
 pytestmark = [pytest.mark.campaign, pytest.mark.timeout(3600)]
 SCENARIO = Path(__file__).resolve().parents[2] / "sim" / "scenarios" / "surveillance.toml"
-# The units patrol from the first second to the end, at least 60 s (the last free agent
-# appears at 30 s): loops of about 22-25 m at half the cruise speed (0.175 m/s) or more give
-# at least 0.4 laps by 60 s; the runs go on until the last sighting, so one lap is asked
-# only of runs of 130 s or more, a part of one otherwise (the figure is printed).
+# Loops of 21-25 m driven at no less than half the cruise speed (0.175 m/s; pure pursuit
+# slows in turns and stops at each reversal): laps per second of the run, the start's
+# cautious seconds included. Measured: 0.25-0.32 m/s over seeds 7-9.
 MIN_LAPS_PER_S = 0.175 / 25.0
 
 

@@ -22,8 +22,8 @@ from sim.batch import BatchRun
 SCENARIO = Path(__file__).resolve().parents[2] / "sim" / "scenarios" / "surveillance.toml"
 CRUISE_MPS = 0.35  # [agent.pursuit] max_speed_mps's default (agent/guidance/pure_pursuit.py)
 # Pure pursuit slows in turns (its turn-rate limit) and a city loop turns every few metres:
-# a lap is driven at no less than half the cruise speed on average (measured here: see the
-# printed figure, about 0.3 m/s).
+# a lap is driven at no less than half the cruise speed on average (measured: 0.25-0.32 m/s
+# over whole runs, tests/campaign/test_surveillance_scenario.py).
 LAP_SPEED_MPS = 0.5 * CRUISE_MPS
 # A unit's true position may leave its zone by the loop's own steps out (coverage.py: a
 # corner seen from just outside), the pure pursuit's corner cutting and the estimate's error:
@@ -95,3 +95,86 @@ def test_every_idle_unit_patrols_its_own_zone(run) -> None:
         print(f"unit {unit}: {fraction:.3f} of {len(samples)} samples in its zone, {speed:.3f} m/s")
         assert fraction >= IN_ZONE_FRACTION
         assert batch.agents[unit].mode.value == "patrolling"
+
+
+LONE = """
+name = "lone-patrol"
+seed = 3
+[map]
+width_m = 3.0
+height_m = 2.0
+cell_m = 0.1
+obstacles = [{ xmin_m = 1.2, ymin_m = 0.8, xmax_m = 1.8, ymax_m = 1.2 }]
+[vehicle]
+wheel_radius_m = 0.03
+axle_length_m = 0.15
+max_wheel_speed_radps = 15.0
+body_radius_m = 0.09
+[[vehicles]]
+id = 1
+x_m = 0.4
+y_m = 0.4
+[detection.ground]
+range_m = 0.8
+fov_deg = 90.0
+[central]
+surveillance = true
+[success]
+reach_radius_m = 0.2
+time_limit_s = 200.0
+"""
+
+
+def test_a_lone_unit_drives_its_loop_lap_after_lap_and_sees_its_whole_zone(
+    tmp_path: Path,
+) -> None:
+    """One robot, a 3 m x 2 m yard round one box: its zone is the whole yard. Oracles from
+    the sim's truth: the distance it truly drove (at least its way onto the loop and two laps,
+    and still patrolling: the loop was started again), and every free cell's centre within
+    the lane radius (0.8 sin 45 deg = 0.57 m) of its true track at some tick, with 0.1 m of
+    slack for the pursuit's tracking error (the disc the loop is planned for: the box's
+    shadow on the sector is not modelled, agent/patrol.py)."""
+    path = tmp_path / "lone.toml"
+    path.write_text(LONE)
+    scenario, _ = load_scenario(path)
+    batch = BatchRun(scenario)
+    positions: list[tuple[float, float]] = []
+    laps_s = 0.0
+    while batch.sim.time_s < scenario.success.time_limit_s:
+        batch.step()
+        pose = batch.sim.truth().vehicles[0]
+        positions.append((pose.x_m, pose.y_m))
+        patrol = batch.agents[1].patrol
+        if patrol is not None and not laps_s:
+            # two laps and the way on, at half the cruise speed (LAP_SPEED_MPS's reason)
+            laps_s = batch.sim.time_s + (patrol.lead_m + 2 * patrol.coverage.length_m) / (
+                LAP_SPEED_MPS
+            )
+        if laps_s and batch.sim.time_s >= laps_s:
+            break
+    agent = batch.agents[1]
+    assert agent.patrol is not None and agent.patrol.coverage.uncovered_cells == 0
+    travelled_m = batch.monitor.travelled_m[1]
+    print(
+        f"loop {agent.patrol.coverage.length_m:.1f} m, travelled {travelled_m:.1f} m "
+        f"in {batch.sim.time_s:.1f} s"
+    )
+    assert travelled_m >= agent.patrol.lead_m + 2 * agent.patrol.coverage.length_m
+    assert agent.mode.value == "patrolling"
+    grid = agent.grid
+    spec = grid.spec
+    rows, cols = np.nonzero(~grid.blocked)
+    centres = np.column_stack(
+        [spec.origin_x_m + (cols + 0.5) * spec.cell_m, spec.origin_y_m + (rows + 0.5) * spec.cell_m]
+    )
+    track = np.array(positions)
+    radius_m = 0.8 * math.sin(math.radians(45.0))
+    # the truth's track may run up to a tracking error off the loop: 0.1 m of slack, stated
+    nearest = np.min(
+        np.hypot(*(centres[:, None, :] - track[None, ::5, :]).transpose(2, 0, 1)), axis=1
+    )
+    assert np.all(nearest <= radius_m + 0.1), (
+        f"{int(np.sum(nearest > radius_m + 0.1))} cells unseen"
+    )
+    truth = batch.sim.truth()
+    assert truth.collisions == 0 and truth.vehicle_contact_count == 0
