@@ -1,8 +1,9 @@
 """The shipped surveillance scenario in one process (sim/batch.py), three seeds (the free
 agents' paths and every noise change with the seed): every free agent spotted within the time
 limit, zero contacts, no false alarm, one division (no unit ever has a task), and each unit
-on its loop at no less than half the cruise speed (MIN_LAPS_PER_S). Prints, per seed, when each free agent was spotted (and how
-long after it appeared) and each unit's laps and mean speed.
+on its loop at no less than half the cruise speed (MIN_LAPS_PER_S). Prints, per seed, when
+each free agent was spotted (and how long after it appeared) and each unit's laps and mean
+speed.
 
 Run: `make campaign`, or `pytest -q -s -m campaign tests/campaign/test_surveillance_scenario.py`.
 """
