@@ -9,13 +9,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import msgspec
 import numpy as np
 import pytest
 from scipy import ndimage
 
 from agent.planning.grid import OccupancyGrid, scenario_grid
+from central.config import central_config
 from central.surveillance.policy import SETTLE_S, SurveillancePolicy
-from messages.scenario import load_scenario
+from messages.scenario import ScenarioError, load_scenario
 
 CITY = Path(__file__).resolve().parents[2] / "sim" / "scenarios" / "city_blocks.toml"
 INFLATION_M = 0.09 + 0.11  # the city's body radius + [agent] inflation_margin_m's default
@@ -78,3 +80,12 @@ def test_the_zones_are_balanced(grid: OccupancyGrid, pool: tuple[int, ...]) -> N
     print(f"pool {pool}: standable cells {divided}, all free cells {whole}")
     assert max(divided) / min(divided) <= 1.05
     assert max(whole) / min(whole) <= 1.10
+
+
+def test_the_option_is_off_by_default_and_a_bad_value_names_its_field() -> None:
+    scenario, text = load_scenario(CITY)
+    assert central_config(scenario).surveillance is False  # every older scenario: as before
+    bad_text = text.replace('mode = "closest"', 'mode = "closest"\nsurveillance = "yes"')
+    bad = msgspec.structs.replace(scenario, central={**scenario.central, "surveillance": "yes"})
+    with pytest.raises(ScenarioError, match=r"field `central.surveillance` \(line \d+\)"):
+        central_config(bad, bad_text, "bad.toml")

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from messages.scenario import load_scenario
+from messages.scenario import TargetSpec, load_scenario
 from sim.batch import BatchRun
 
 SCENARIO = Path(__file__).resolve().parents[2] / "sim" / "scenarios" / "surveillance.toml"
@@ -178,3 +178,34 @@ def test_a_lone_unit_drives_its_loop_lap_after_lap_and_sees_its_whole_zone(
     )
     truth = batch.sim.truth()
     assert truth.collisions == 0 and truth.vehicle_contact_count == 0
+
+
+def test_a_unit_that_takes_a_target_leaves_the_pool_and_rejoins_it_when_it_arrives() -> None:
+    """The surveillance city with one fixed target at 3 s and no free agent: the closest unit
+    goes (central's closest mode), the three others share the whole free area meanwhile, and
+    once it has arrived the four divide again; the target is truly reached (the monitor)."""
+    scenario, _ = load_scenario(SCENARIO)
+    target = TargetSpec(id="T1", x_m=3.8, y_m=1.8, appear_at_s=3.0)
+    scenario = msgspec.structs.replace(scenario, targets=(target,), free_agents=())
+    batch = BatchRun(scenario)
+    policy = batch.central.patrols.policy  # type: ignore[union-attr]
+    pools: list[tuple[int, ...]] = []
+    seen_zones = None
+    reached_s = None
+    while batch.sim.time_s < 60.0:
+        batch.step()
+        if policy.zones is not seen_zones and policy.zones is not None:
+            seen_zones = policy.zones
+            pools.append(seen_zones.unit_ids)
+            covered = np.sum([seen_zones.zone(u) for u in seen_zones.unit_ids], axis=0)
+            assert np.all(covered[~policy.grid.blocked] == 1)  # every free cell, once
+        if reached_s is None and batch.monitor.complete:
+            reached_s = batch.sim.time_s
+        if reached_s is not None and batch.sim.time_s > reached_s + 2.0:
+            break
+    assert reached_s is not None
+    unit = batch.monitor.targets["T1"].vehicle_id
+    others = tuple(u for u in (1, 2, 3, 4) if u != unit)
+    print(f"T1 to unit {unit}, reached at {reached_s:.1f} s; pools {pools}")
+    assert pools == [(1, 2, 3, 4), others, (1, 2, 3, 4)]
+    assert batch.agents[unit].mode.value == "patrolling"  # back on patrol after arriving
