@@ -21,8 +21,9 @@ from agent.config import AgentConfig
 from agent.guidance.shield import WallShield
 from agent.health.deadlines import OVERLOADED, DeadlineMonitor
 from agent.inbound import AgentInbound
-from agent.mission import CentralWatch, Command, Effect, Event, Mission
+from agent.mission import MOVING, CentralWatch, Command, Effect, Event, Mission
 from agent.neighbours import NeighbourTable
+from agent.patrol import PatrolLoop, patrol_radius_m, plan_patrol, zone_mask
 from agent.pipeline import NS
 from agent.pipeline.avoid import Avoidance, AvoidInput, neighbour_from
 from agent.pipeline.control import Control, ControlInput
@@ -35,7 +36,7 @@ from agent.planning.astar import PlanStatus, WorldPath
 from agent.reports import Before, Outbox
 from agent.sightings import forward_sightings
 from messages.central import BidRequest
-from messages.command import Follow, FollowRoute, GoTo, Hold, Land, Release
+from messages.command import Follow, FollowRoute, GoTo, Hold, Land, Patrol, Release
 from messages.keys import Keys
 from messages.scenario import Scenario, find_vehicle
 from messages.sim import Actuation, CameraFrame, Sensors
@@ -88,6 +89,9 @@ class AgentNode:
         radio_rng = np.random.default_rng([abs(scenario.seed), vehicle_id])  # the radio's losses
         self.neighbours = NeighbourTable(vehicle_id, radio_rng)
         self.intent_period_ns = int(NS / config.avoidance.share_rate_hz)
+        self.detection = scenario.detection.ground  # its sector sets the patrol's lanes
+        self.patrol: PatrolLoop | None = None
+        self.patrol_piece = 0  # 0: the lead-in, then the loop's pieces in turn
 
     def _avoidance(self, priority: int, body_radius_m: float) -> Avoidance:
         settings = self.config.avoidance
@@ -123,7 +127,7 @@ class AgentNode:
                 case CameraFrame():
                     self.estimation.add_fixes(own_fixes(message, self.vehicle_id))
                     self.following.add_frame(message)
-                case GoTo() | Hold() | Land() | FollowRoute() | Release() | Follow() if (
+                case GoTo() | Hold() | Land() | FollowRoute() | Release() | Follow() | Patrol() if (
                     message.vehicle_id == self.vehicle_id
                 ):
                     self._command(message)
@@ -159,13 +163,15 @@ class AgentNode:
 
     def _tick(self, reading: Sensors, estimate: Estimate) -> tuple[str, Actuation]:
         """Stages 3-6 on the newest reading: track, avoid, control, diagnose; the actuation."""
-        now_s, going = reading.header.stamp_ns / NS, self.mission.mode == Mode.GOING
+        now_s, going = reading.header.stamp_ns / NS, self.mission.mode in MOVING
         # go gently while the radii are not learned yet, or while this agent cannot keep up
         # with its ticks (each late tick drives on older commands: paper V, degrade gracefully)
         overloaded = OVERLOADED in self.diagnosis.health.codes
         cautious = None in estimate.radius_ratios
         track = self.tracking.step(TrackInput(estimate.pose, now_s, going, cautious, overloaded))
-        if track.arrived:
+        if track.arrived and self.mission.mode is Mode.PATROLLING and self.patrol is not None:
+            self._follow_patrol(self.patrol_piece + 1)  # the next piece (agent/patrol.py)
+        elif track.arrived:
             self._carry_out(self.mission.arrived(self.central_lost()))
         neighbours, command = self._neighbours(now_s), track.command
         if self.mission.mode == Mode.FOLLOWING:  # the trailing law stands for the carrot
@@ -239,7 +245,7 @@ class AgentNode:
         avoided = self.avoidance.last
         here = (estimate.x_m, estimate.y_m)
         command = avoided.command
-        moving = command is not None and self.mission.mode in (Mode.GOING, Mode.FOLLOWING)
+        moving = command is not None and self.mission.mode in (*MOVING, Mode.FOLLOWING)
         carrot = command.carrot_xy if command is not None else here
         velocity = estimate.velocity_xy_mps
         own = (self.avoidance.priority, self.avoidance.body_radius_m)
@@ -255,6 +261,8 @@ class AgentNode:
         effect = self.mission.command(command)
         if effect is Effect.START_LEG and isinstance(command, GoTo):
             self._start_leg(self.bidder.path_for(command, self.estimation.position_xy))
+        elif effect is Effect.PATROL and isinstance(command, Patrol):
+            self._start_patrol(command)
         elif effect is not None:
             self._carry_out(effect)
 
@@ -277,6 +285,22 @@ class AgentNode:
                 elif effect is Effect.DROP_TASK:
                     self.following.stop()
 
+    def _start_patrol(self, command: Patrol) -> None:
+        """Plan the zone's loop and join it; a zone with no loop leaves the unit idle."""
+        self._carry_out(Effect.STOP)
+        zone, radius_m = zone_mask(command, self.grid.spec), patrol_radius_m(self.detection)
+        self.patrol = plan_patrol(self.grid, zone, radius_m, self.estimation.position_xy)
+        if self.patrol is None:
+            self.mission.on(Event.RELEASE)
+        else:
+            self._follow_patrol(0)
+
+    def _follow_patrol(self, piece: int) -> None:
+        assert self.patrol is not None
+        now_s, self.patrol_piece = (self.estimation.last_stamp_ns or 0) / NS, piece
+        self.tracking.follow(self.patrol.piece(piece), self.planning.is_clear, now_s, None)
+        self.outbox.new_path = True
+
     def _start_leg(self, path: WorldPath | None) -> None:
         """Head for the route's first stop (on `path` when one is already planned)."""
         here, goal = self.estimation.position_xy, self.mission.goal_xy
@@ -291,7 +315,7 @@ class AgentNode:
         """This process was not running for a while (frozen, starved): its task may have gone
         to others. It holds, keeping the task, until central confirms it (a new plan) or
         releases it (issue 11, item 4); a follower too (its target may have a new one)."""
-        if self.mission.mode in (Mode.GOING, Mode.BLOCKED, Mode.FOLLOWING):
+        if self.mission.mode in (*MOVING, Mode.BLOCKED, Mode.FOLLOWING):
             self._carry_out(self.mission.on(Event.HOLD))
 
     def set_central_alive(self, alive: bool) -> None:

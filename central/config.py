@@ -33,6 +33,8 @@ class CentralConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fi
     reaction: what central does when a free agent's track is confirmed (issue 12, paper
         II.C.4): "closest" sends the idle ground unit closest to it by path a Follow
         (central/follow_policy.py); "none" leaves free agents alone (zones come later).
+    surveillance: the units with no task divide the free area and patrol their zones
+        (central/surveillance/policy.py); the division is redone when one leaves or joins.
     """
 
     bid_deadline_s: Positive = 2.0
@@ -46,6 +48,7 @@ class CentralConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fi
     objective: ObjectiveName = "minsum"
     return_to_base: bool = False
     reaction: Literal["closest", "none"] = "closest"
+    surveillance: bool = False
 
 
 def central_config(scenario: Scenario, text: str = "", source: str = "<scenario>") -> CentralConfig:

@@ -32,6 +32,7 @@ class Mode(enum.Enum):
     LANDED = "landed"  # told to land (ground robots: stopped, actuators off)
     BLOCKED = "blocked"  # has a task but no path to it
     FOLLOWING = "following"  # trailing a moving target (command Follow, issue 12)
+    PATROLLING = "patrolling"  # no task: driving its surveillance zone's loop (Patrol)
 
 
 class HealthLevel(enum.Enum):
