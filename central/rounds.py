@@ -15,6 +15,7 @@ from collections.abc import Callable
 from central.commands import Out
 from central.registry import BidRound, Board, TargetRecord, TargetStatus, VehicleRecord
 from messages.central import BidRequest, TargetInfo
+from messages.command import Follow
 from messages.header import Stamper
 from messages.keys import Keys
 from messages.vehicle import Bid, HealthLevel, Mode
@@ -52,11 +53,18 @@ class Rounds:
         )
 
     def free_vehicles(self) -> list[int]:
-        """Live vehicles with a known state, no plan from central, standing in a free mode."""
+        """Live vehicles with a known state, no plan from central, standing in a free mode, and
+        not sent to follow a free agent: until it acknowledges the Follow, a unit still reports
+        itself free (idle, patrolling), and neither a round nor the surveillance zones may
+        take it back (they did: Patrol and Follow replaced each other at every tick)."""
         return sorted(
             v.vehicle_id
             for v in self.board.vehicles.values()
-            if self.usable(v) and v.state is not None and not v.plan and v.state.mode in FREE_MODES
+            if self.usable(v)
+            and v.state is not None
+            and not v.plan
+            and v.state.mode in FREE_MODES
+            and not isinstance(v.command, Follow)
         )
 
     def can_replan(self, vehicle: VehicleRecord) -> bool:

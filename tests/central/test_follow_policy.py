@@ -197,3 +197,36 @@ def test_a_bad_follow_field_is_named(field: str) -> None:
 
     with pytest.raises(ScenarioError, match=f"follow.{field}"):
         load_scenario_text(SCENARIO + f"[follow]\n{field} = -1.0\n")
+
+
+def test_a_unit_sent_to_follow_keeps_its_follow_beside_the_surveillance_zones() -> None:
+    """Mode (a) with surveillance on: the follower leaves the idle pool at once (it still
+    reports itself free until it acknowledges), so the zones are not sent to it again and its
+    Follow is never replaced by a Patrol; the other units are divided among themselves."""
+    from central.surveillance.policy import SETTLE_S, SurveillancePolicy
+    from messages.command import Patrol
+
+    scenario = load_scenario_text(SCENARIO)
+    grid = scenario_grid(scenario.map, INFLATION_M)
+    policy = FollowPolicy("closest", FollowSpec(), grid, (1, 2, 3))
+    node = CentralNode(CentralConfig(), KEYS, follow=policy, surveillance=SurveillancePolicy(grid))
+    for v in scenario.vehicles:
+        node.on_alive(v.id, True)
+        node.handle(0.0, state(v.id, (v.x_m, v.y_m)))
+    patrols: dict[int, list[Any]] = {1: [], 2: [], 3: []}
+    follows: list[Any] = []
+    frames = CONFIRM_SCANS + round(5 * SETTLE_S / CAMERA_DT_S) + 5
+    for k in range(frames):
+        t = 0.1 + k * CAMERA_DT_S
+        out = node.handle(t, frame(t)) + node.tick(t)
+        follows += of_type(out, Follow)
+        for p in of_type(out, Patrol):
+            patrols[p.vehicle_id].append((t, p))
+    assert follows and {f.vehicle_id for f in follows} == {2}  # the closest by path, as above
+    sent_at = 0.1 + (CONFIRM_SCANS - 1) * CAMERA_DT_S
+    assert [t for t, _p in patrols[2] if t > sent_at + 1e-9] == []
+    record = node.board.vehicles[2]
+    assert isinstance(record.command, Follow) and record.command.target_id == "F1"
+    assert patrols[1] and patrols[3]  # the two others patrol zones of their own
+    last_1, last_3 = patrols[1][-1][1], patrols[3][-1][1]
+    assert last_1.zone_runs != last_3.zone_runs
