@@ -41,9 +41,7 @@ class AgentInbound:
         self.rejections = Rejections()  # the process puts the Shell's here
         self.commands = CommandGate()
 
-    def admit(
-        self, inbox: Sequence[Any], clock_ns: int | None, last_command_id: int
-    ) -> list[Any]:
+    def admit(self, inbox: Sequence[Any], clock_ns: int | None, last_command_id: int) -> list[Any]:
         readings = [
             m.header.stamp_ns
             for m in inbox
@@ -96,6 +94,9 @@ class AgentInbound:
                 return "off_map", found
         if isinstance(command, Patrol) and (found := zone_problem(command, self.spec)):
             return "invalid", found  # the zone does not fit this map
+        if isinstance(command, Follow) and command.keep_in is not None:
+            if found := zone_problem(command.keep_in, self.spec):
+                return "invalid", f"keep-in: {found}"
         if isinstance(command, FollowRoute):
             for stop in command.stops:
                 found = self._off_map(f"stop {stop.target_id}", stop.x_m, stop.y_m)

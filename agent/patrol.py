@@ -24,13 +24,14 @@ import numpy as np
 from agent.guidance.coverage import CoveragePath, coverage_path
 from agent.planning.astar import PlanStatus, plan_path
 from agent.planning.grid import GridSpec, OccupancyGrid
-from messages.command import Patrol
+from messages.command import KeepIn, Patrol
 from messages.scenario_free import GroundDetectionSpec
 from messages.zone import zone_cells
 
 
-def zone_problem(command: Patrol, spec: GridSpec) -> str | None:
-    """Why this Patrol's zone cannot be rebuilt on this grid (None: it can)."""
+def zone_problem(command: Patrol | KeepIn, spec: GridSpec) -> str | None:
+    """Why this Patrol's zone (or a Follow's keep-in) cannot be rebuilt on this grid (None:
+    it can)."""
     if (command.rows, command.cols) != (spec.rows, spec.cols):
         return f"zone grid {command.rows}x{command.cols}, the map's is {spec.rows}x{spec.cols}"
     if not math.isclose(command.cell_m, spec.cell_m, rel_tol=1e-9):
@@ -40,8 +41,9 @@ def zone_problem(command: Patrol, spec: GridSpec) -> str | None:
     return None
 
 
-def zone_mask(command: Patrol, spec: GridSpec) -> np.ndarray:
-    """The zone of a Patrol, bool (rows, cols); ValueError if it does not fit the grid."""
+def zone_mask(command: Patrol | KeepIn, spec: GridSpec) -> np.ndarray:
+    """The zone of a Patrol (or a keep-in), bool (rows, cols); ValueError if it does not fit
+    the grid."""
     problem = zone_problem(command, spec)
     if problem is not None:
         raise ValueError(problem)

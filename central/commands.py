@@ -15,7 +15,17 @@ from typing import Any
 
 from central.homing import Homing
 from central.registry import Board, VehicleRecord
-from messages.command import Follow, FollowRoute, GoTo, Hold, Land, Patrol, Release, RouteStop
+from messages.command import (
+    Follow,
+    FollowRoute,
+    GoTo,
+    Hold,
+    KeepIn,
+    Land,
+    Patrol,
+    Release,
+    RouteStop,
+)
 from messages.header import Stamper
 from messages.keys import Keys
 
@@ -61,15 +71,18 @@ class Commands:
         )
         return self._issue(now_s, record)
 
-    def follow(self, now_s: float, record: VehicleRecord, target_id: str) -> Out:
-        """Command the vehicle to trail the free agent target_id (resent until acknowledged);
-        it keeps no plan of fixed targets (central/follow_policy.py)."""
+    def follow(
+        self, now_s: float, record: VehicleRecord, target_id: str, keep_in: KeepIn | None = None
+    ) -> Out:
+        """Command the vehicle to trail the free agent target_id (resent until acknowledged),
+        inside keep_in if given; it keeps no plan of fixed targets (central/follow_policy.py)."""
         header = self.stamper.header(self.keys.command(record.vehicle_id), self.board.sim_ns)
         record.command = Follow(
             header=header,
             vehicle_id=record.vehicle_id,
             command_id=self._new_id(),
             target_id=target_id,
+            keep_in=keep_in,
         )
         return self._issue(now_s, record)
 

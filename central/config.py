@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated
 
 import msgspec
 
-from messages.central import CoordinationMode, ObjectiveName
+from messages.central import CoordinationMode, ObjectiveName, ReactionName
 from messages.scenario import Scenario, convert_section
 
 Positive = Annotated[float, msgspec.Meta(gt=0)]
@@ -32,7 +32,9 @@ class CentralConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fi
         lands there (central/homing.py).
     reaction: what central does when a free agent's track is confirmed (issue 12, paper
         II.C.4): "closest" sends the idle ground unit closest to it by path a Follow
-        (central/follow_policy.py); "none" leaves free agents alone (zones come later).
+        (central/follow_policy.py); "zones" (needs surveillance) keeps the zones fixed and
+        sends the owner of the zone the target is in, handing the target over at each zone
+        border; "none" leaves free agents alone.
     surveillance: the units with no task divide the free area and patrol their zones
         (central/surveillance/policy.py); the division is redone when one leaves or joins.
     """
@@ -47,8 +49,14 @@ class CentralConfig(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fi
     mode: CoordinationMode = "auto"
     objective: ObjectiveName = "minsum"
     return_to_base: bool = False
-    reaction: Literal["closest", "none"] = "closest"
+    reaction: ReactionName = "closest"
     surveillance: bool = False
+
+    def __post_init__(self) -> None:
+        if self.reaction == "zones" and not self.surveillance:
+            raise ValueError(
+                'reaction = "zones" needs surveillance = true (the zones are its divisions)'
+            )
 
 
 def central_config(scenario: Scenario, text: str = "", source: str = "<scenario>") -> CentralConfig:

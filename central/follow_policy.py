@@ -14,17 +14,28 @@ idle unit is a free one (central/rounds.py free_vehicles: live, no plan, idle or
 already following. When nobody has seen the target for `[follow] release_after_s`, the
 follower gets a Release and is free again. A follower that is lost (silent, dead, critical)
 or given other work (its last command is no longer that Follow) stops counting as one, so
-the next tick sends another. Reaction "none": tracks are kept, nobody is sent.
+the next tick sends another. Meanwhile the surveillance zones (central/patrols.py) are
+re-divided among the units left idle.
 
-The re-division of the remaining units' zones (issue 12, item 5) is not here yet.
+Reaction "zones" (paper II.C.4 (b)): the surveillance zones are fixed (central/patrols.py
+keeps the followers in the pool). The owner of the zone a confirmed track is in
+(central/surveillance/reaction.py zone_owner) is sent Follow(target_id) with its zone as the
+keep-in, so it stops at the zone's edge. When the track crosses into another zone whose owner
+is free, that owner is sent the Follow and the previous follower a Release (it is free, and
+central/patrols.py sends it its Patrol again): a handoff, logged and kept in `handoffs`. An
+owner that is busy (following another target) or gone leaves the follower as it is.
+
+Reaction "none": tracks are kept, nobody is sent. The reaction can change at run time
+(`swarm mode --reaction`, SetMode): the followers sent so far keep their target.
 No transport, no clock: times are the sim's (board.sim_ns and the sightings' stamps).
 """
 
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -32,14 +43,16 @@ from agent.planning.grid import GridSpec, OccupancyGrid
 from central.commands import Commands, Out
 from central.registry import Board, VehicleRecord
 from central.surveillance.division import grid_graph
-from central.surveillance.reaction import closest_idle_unit
+from central.surveillance.policy import Zones
+from central.surveillance.reaction import closest_idle_unit, zone_owner
 from central.tracking.tracker import MultiTargetTracker, TrackerParams, TrackStatus
-from messages.command import Follow, Release
+from messages.command import Follow, KeepIn, Release
 from messages.scenario import Scenario
 from messages.scenario_follow import FollowSpec
 from messages.sightings import Sightings
 from messages.sim import CameraFrame
 from messages.vehicle import HealthLevel
+from messages.zone import zone_runs
 
 _LOG = logging.getLogger("zenswarm.central")
 NS = 1_000_000_000
@@ -67,9 +80,23 @@ class Follower:
     last_seen_s: float
 
 
+@dataclass(frozen=True)
+class Handoff:
+    """In reaction "zones": target_id went from from_id to to_id at sim_s (sim s), seen at
+    (x_m, y_m)."""
+
+    sim_s: float
+    target_id: str
+    from_id: int
+    to_id: int
+    x_m: float
+    y_m: float
+
+
 class FollowPolicy:
-    """reaction: "closest" or "none"; grid: central's inflated planning map (the path
-    metric); follower_ids: the units that can follow (ground robots)."""
+    """reaction: "closest", "zones" or "none" (the module's docstring); grid: central's
+    inflated planning map (the path metric); follower_ids: the units that can follow (ground
+    robots)."""
 
     def __init__(
         self,
@@ -87,6 +114,9 @@ class FollowPolicy:
         self.confirmed: dict[str, tuple[float, float, float]] = {}  # id -> (x, y, stamp_s)
         self.followers: dict[str, Follower] = {}
         self.scans = 0
+        self.handoffs: list[Handoff] = []
+        # reaction "zones": the surveillance zones now (central/patrols.py), None before any
+        self.zones: Callable[[], Zones | None] = lambda: None
 
     # -- inputs ----------------------------------------------------------------------------
     def on_sightings(self, message: Sightings) -> None:
@@ -154,6 +184,8 @@ class FollowPolicy:
                 )
                 del self.followers[target_id]
                 out += commands.order(now_s, record, Release)
+        if self.reaction == "zones":
+            return out + self._zone_owners(now_s, board, commands, free_ids)
         if self.reaction != "closest":
             return out
         for target_id, (x_m, y_m, stamp_s) in sorted(self.confirmed.items()):
@@ -181,6 +213,59 @@ class FollowPolicy:
             self.followers[target_id] = Follower(record.vehicle_id, stamp_s)
             out += commands.follow(now_s, record, target_id)
         return out
+
+    def _zone_owners(
+        self, now_s: float, board: Board, commands: Commands, free_ids: Sequence[int]
+    ) -> Out:
+        """Reaction (b): each confirmed track to the owner of its zone, handed over at the
+        borders (see the module's docstring)."""
+        zones, out = self.zones(), cast(Out, [])
+        if zones is None:
+            return out
+        sim_s = board.sim_ns / NS
+        for target_id, (x_m, y_m, stamp_s) in sorted(self.confirmed.items()):
+            owner = zone_owner(zones.labels, zones.unit_ids, self.grid_spec, (x_m, y_m))
+            current = self.followers.get(target_id)
+            current_id = current.vehicle_id if current is not None else None
+            if (
+                owner is None
+                or owner == current_id
+                or owner not in free_ids
+                or owner not in self.follower_ids
+                or self.busy(owner)
+            ):
+                continue
+            record = board.vehicles[owner]
+            if current_id is None:
+                _LOG.info(
+                    "t=%.2f s: target %s confirmed at (%.2f, %.2f) in the zone of vehicle %d",
+                    sim_s,
+                    target_id,
+                    x_m,
+                    y_m,
+                    owner,
+                )
+            else:
+                _LOG.info(
+                    "t=%.2f s: target %s at (%.2f, %.2f) crossed into the zone of vehicle %d: "
+                    "handoff from vehicle %d",
+                    sim_s,
+                    target_id,
+                    x_m,
+                    y_m,
+                    owner,
+                    current_id,
+                )
+                self.handoffs.append(Handoff(sim_s, target_id, current_id, owner, x_m, y_m))
+                out += commands.order(now_s, board.vehicles[current_id], Release)
+            self.followers[target_id] = Follower(owner, stamp_s)
+            out += commands.follow(now_s, record, target_id, self._keep_in(zones, owner))
+        return out
+
+    def _keep_in(self, zones: Zones, unit_id: int) -> KeepIn:
+        spec = self.grid_spec
+        runs = zone_runs(zones.zone(unit_id).ravel().tolist())
+        return KeepIn(rows=spec.rows, cols=spec.cols, cell_m=spec.cell_m, zone_runs=runs)
 
 
 def follow_policy(

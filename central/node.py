@@ -19,6 +19,7 @@ from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
+import msgspec
 import numpy as np
 
 from central.allocate import euclidean_matrix
@@ -89,9 +90,7 @@ class CentralNode:
             self.board, keys, self.stamper, self.homing, config.command_retry_s
         )
         self.health_policy = HealthPolicy(self.board, self.commands, config.state_timeout_s)
-        self.stall = StallWatch(
-            self.board, self.commands, config.stall_s, config.stall_progress_m
-        )
+        self.stall = StallWatch(self.board, self.commands, config.stall_s, config.stall_progress_m)
         self.rounds = Rounds(
             self.board,
             keys,
@@ -123,10 +122,19 @@ class CentralNode:
             self.board.vehicles, self.board.targets, hooks, frozenset(self.target_specs)
         )
         self.patrols = (  # [central] surveillance: central/patrols.py
-            Patrols(surveillance, self.board, self.commands, self.free_vehicles)
+            Patrols(
+                surveillance,
+                self.board,
+                self.commands,
+                self.free_vehicles,
+                self.rounds.followers,
+                lambda: follow is not None and follow.reaction == "zones",
+            )
             if surveillance is not None
             else None
         )
+        if follow is not None and surveillance is not None:
+            follow.zones = lambda: surveillance.zones  # reaction "zones" follows the division
         self.settling: set[int] = set()  # after a restart: journaled vehicles not heard yet
         self.settle_until_s: float | None = None
         self.settle_s = 0.0
@@ -219,7 +227,20 @@ class CentralNode:
                     board.objective,
                 )
                 board.mode, board.objective, board.dirty = message.mode, message.objective, True
+                if message.reaction is not None:
+                    self._set_reaction(message.reaction)
         return self.tick(now_s)
+
+    def _set_reaction(self, reaction: str) -> None:
+        """Switch the reaction to free agents (SetMode.reaction), or warn why not."""
+        follow = self.follow
+        if follow is None:
+            self.board.warn(f"reaction {reaction} refused: central has no map to follow on")
+        elif reaction == "zones" and self.patrols is None:
+            self.board.warn("reaction zones refused: it needs [central] surveillance = true")
+        elif reaction != follow.reaction:
+            _LOG.info("reaction %s (was %s)", reaction, follow.reaction)
+            follow.reaction = reaction
 
     def _on_camera(self, frame: CameraFrame) -> None:
         for fix in frame.fixes:
@@ -436,7 +457,7 @@ class CentralNode:
     def status(self) -> CentralStatus:
         key = self.keys.central_status
         board = self.board
-        return build_status(
+        status = build_status(
             self.stamper.header(key, board.sim_ns),
             board.vehicles,
             board.targets,
@@ -446,3 +467,5 @@ class CentralNode:
             self.operator.withheld,
             self.operator.log,
         )
+        reaction = self.follow.reaction if self.follow is not None else ""
+        return msgspec.structs.replace(status, reaction=reaction)

@@ -5,6 +5,10 @@ positions; the policy (central/surveillance/policy.py) divides again when the po
 changed and settled. A unit of the pool whose last command is not the Patrol of its current
 zone (it was released, held and released, or arrived and is free again) is sent it; central's
 commands resend it until it is acknowledged.
+
+In reaction "zones" (paper II.C.4 (b), central/follow_policy.py) the zones are fixed: the pool
+keeps the units sent to follow (each stays in its zone), so it changes only when a unit is
+lost or joins, and only then is the area divided again.
 """
 
 from __future__ import annotations
@@ -24,7 +28,9 @@ _LOG = logging.getLogger("zenswarm.central")
 
 
 class Patrols:
-    """free_vehicles(): the ids central may give work to now (Rounds.free_vehicles)."""
+    """free_vehicles(): the ids central may give work to now (Rounds.free_vehicles);
+    followers(): the live ids sent to follow a free agent; fixed(): True while the reaction is
+    "zones" (the followers keep their zones)."""
 
     def __init__(
         self,
@@ -32,19 +38,20 @@ class Patrols:
         board: Board,
         commands: Commands,
         free_vehicles: Callable[[], list[int]],
+        followers: Callable[[], list[int]] = list,
+        fixed: Callable[[], bool] = lambda: False,
     ) -> None:
         self.policy, self.board, self.commands = policy, board, commands
-        self.free_vehicles = free_vehicles
+        self.free_vehicles, self.followers, self.fixed = free_vehicles, followers, fixed
         self.sent: dict[int, tuple[Zones, Any]] = {}  # unit -> (zones, the Patrol sent)
 
     def step(self, now_s: float) -> Out:
         vehicles = self.board.vehicles
-        idle = {
-            v: (state.x_m, state.y_m)
-            for v in self.free_vehicles()
-            if (state := vehicles[v].state) is not None
-        }
-        zones = self.policy.update(now_s, idle)
+        free = self.free_vehicles()
+        pool = sorted({*free, *self.followers()}) if self.fixed() else free
+        xy = {v: (state.x_m, state.y_m) for v in pool if (state := vehicles[v].state) is not None}
+        idle = {v: xy[v] for v in free if v in xy}
+        zones = self.policy.update(now_s, xy)
         if zones is not None:
             _LOG.info(
                 "t=%.3f s: surveillance zones for %s, areas %s cells, largest/smallest %.3f",

@@ -67,6 +67,14 @@ class Rounds:
             and not isinstance(v.command, Follow)
         )
 
+    def followers(self) -> list[int]:
+        """Usable vehicles with a known state whose last command is a Follow."""
+        return sorted(
+            v.vehicle_id
+            for v in self.board.vehicles.values()
+            if self.usable(v) and v.state is not None and isinstance(v.command, Follow)
+        )
+
     def can_replan(self, vehicle: VehicleRecord) -> bool:
         """Live, known, and not part of a rendezvous: its fleet plan may be redone."""
         if not self.usable(vehicle) or vehicle.state is None:

@@ -16,6 +16,9 @@ CoordinationMode = Literal["auto", "closest", "auction", "routes"]
 auction over every known target, one per unit (II.C.2); routes of many targets per unit (Fig.
 4, IV.B); or "auto": closest for one target, auction while targets <= units, routes beyond."""
 ObjectiveName = Literal["minsum", "minmax"]
+# What central does when a free agent's track is confirmed (paper II.C.4, central/config.py):
+# "closest" (a), "zones" (b), "none".
+ReactionName = Literal["closest", "zones", "none"]
 
 
 class TargetInfo(msgspec.Struct, frozen=True, kw_only=True):
@@ -71,11 +74,14 @@ class SetMode(msgspec.Struct, frozen=True, kw_only=True):
     """The operator switches central's coordination mode at run time.
 
     mode: "auto", "closest", "auction" or "routes". objective: "minsum" or "minmax".
+    reaction: to free agents, "closest", "zones" or "none" (None: unchanged); "zones" needs
+    central's surveillance on (central refuses it otherwise, with a warning).
     """
 
     header: Header
     mode: CoordinationMode
     objective: ObjectiveName = "minsum"
+    reaction: ReactionName | None = None
 
 
 class AddTarget(msgspec.Struct, frozen=True, kw_only=True):
@@ -141,6 +147,7 @@ class CentralStatus(msgspec.Struct, frozen=True, kw_only=True):
     targets: tuple[TargetEntry, ...]
     mode: str = ""
     objective: str = ""
+    reaction: str = ""  # to free agents (SetMode), "" when central has no map to follow on
     warnings: tuple[str, ...] = ()  # the newest operator warnings, oldest first
     operator_log: tuple[OperatorRecord, ...] = ()  # the newest operator requests, oldest first
     sim_silent_s: float = 0.0  # wall s since the sim's clock last ticked, when over its bound

@@ -66,15 +66,6 @@ class Release(_CommandBase, frozen=True, kw_only=True, tag="release"):
     """Drop the task and stand still, free for another (a reallocation gave it nothing)."""
 
 
-class Follow(_CommandBase, frozen=True, kw_only=True, tag="follow"):
-    """Trail the free agent target_id (scenario [[free_agents]], issue 12) at the scenario's
-    `[follow] d_trail_m`, replacing any task: the agent estimates the target itself from the
-    camera's fixes of that id and its own sightings (agent/pipeline/follow.py) and reports
-    mode "following" with task_id = target_id until a Release, Hold, Land or new task."""
-
-    target_id: Name
-
-
 # A zone's run lengths: at most this many (messages/zone.py); 4096 runs of up to 3 bytes in
 # msgpack are under 13 KB, far below a Zenoh sample's default size (64 KiB batches).
 ZONE_RUNS_MAX = 4096
@@ -82,6 +73,30 @@ ZoneRuns = Annotated[
     tuple[Annotated[int, msgspec.Meta(ge=0, le=2**31)], ...], msgspec.Meta(max_length=ZONE_RUNS_MAX)
 ]
 GridSide = Annotated[int, msgspec.Meta(ge=1, le=100_000)]
+
+
+class KeepIn(msgspec.Struct, frozen=True, kw_only=True):
+    """A zone of the scenario map's grid that a follower must not leave (reaction mode (b),
+    `[central] reaction = "zones"`): the same fields as a Patrol's zone."""
+
+    rows: GridSide
+    cols: GridSide
+    cell_m: Annotated[float, msgspec.Meta(gt=0, le=1e3)]
+    zone_runs: ZoneRuns
+
+
+class Follow(_CommandBase, frozen=True, kw_only=True, tag="follow"):
+    """Trail the free agent target_id (scenario [[free_agents]], issue 12) at the scenario's
+    `[follow] d_trail_m`, replacing any task: the agent estimates the target itself from the
+    camera's fixes of that id and its own sightings (agent/pipeline/follow.py) and reports
+    mode "following" with task_id = target_id until a Release, Hold, Land or new task.
+
+    keep_in: when set, the zone the follower stays in (it stops at the zone's edge rather than
+    cross it; central hands the target to the next zone's owner). An agent whose grid differs
+    refuses the command."""
+
+    target_id: Name
+    keep_in: KeepIn | None = None
 
 
 class Patrol(_CommandBase, frozen=True, kw_only=True, tag="patrol"):

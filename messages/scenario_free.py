@@ -39,6 +39,11 @@ class FreeAgentSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fi
     (exponential). It keeps clearance_m from boxes and the map's edge by looking lookahead_s
     ahead, and never comes closer than clearance_m / 2 (the start must keep that too:
     messages/validate.py).
+
+    route: instead of random arcs, waypoints [x_m, y_m] (world m) driven in straight legs
+    from the start at max_speed_mps, in order; it stops at the last. A scripted intruder, for
+    a test or a drill: every waypoint and every leg keeps clearance_m / 2 from the boxes and
+    the map's edge (messages/validate.py).
     """
 
     id: Annotated[str, msgspec.Meta(pattern=FREE_AGENT_ID_PATTERN)]
@@ -54,6 +59,7 @@ class FreeAgentSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fi
     arc_mean_s: Duration = 3.0
     clearance_m: Distance = 0.4
     lookahead_s: Duration = 1.5
+    route: Annotated[tuple[tuple[Coordinate, Coordinate], ...], msgspec.Meta(max_length=1000)] = ()
 
     def __post_init__(self) -> None:
         if self.min_speed_mps > self.max_speed_mps:

@@ -19,6 +19,7 @@ import math
 from dataclasses import dataclass
 
 from messages.scenario import Box, MapSpec, Scenario, ScenarioError, field_error
+from messages.scenario_free import FreeAgentSpec
 
 
 @dataclass(frozen=True)
@@ -148,11 +149,40 @@ def _free_agent_problems(scenario: Scenario) -> list[Problem]:
             )
         taken.setdefault(agent.id, "another free agent's")
         found = point_problem(
-            path, f"free agent {agent.id}", agent.x_m, agent.y_m, scenario.map,
+            path,
+            f"free agent {agent.id}",
+            agent.x_m,
+            agent.y_m,
+            scenario.map,
             0.5 * agent.clearance_m,
         )
         problems += [found] if found else []
+        problems += _route_problems(path, agent, scenario.map)
     return problems
+
+
+def _route_problems(path: str, agent: FreeAgentSpec, world: MapSpec) -> list[Problem]:
+    """A scripted route's first leg that comes within clearance_m / 2 of an obstacle or the
+    map's edge, checked at points clearance_m / 4 apart (the first problem only)."""
+    step_m = 0.25 * agent.clearance_m
+    here = (agent.x_m, agent.y_m)
+    for index, there in enumerate(agent.route):
+        count = max(1, math.ceil(math.dist(here, there) / step_m))
+        for k in range(1, count + 1):
+            f = k / count
+            x_m, y_m = here[0] + f * (there[0] - here[0]), here[1] + f * (there[1] - here[1])
+            found = point_problem(
+                f"{path}.route[{index}]",
+                f"free agent {agent.id}'s leg to waypoint {index}",
+                x_m,
+                y_m,
+                world,
+                0.5 * agent.clearance_m,
+            )
+            if found:
+                return [found]
+        here = there
+    return []
 
 
 def _left_out(count: int) -> str:

@@ -6,7 +6,7 @@ map) and sim/targets/detection.py (the sensors); this holds their state between 
 turns their results into messages. SimNode (sim/node.py) calls it:
 
 - `advance(now_s, dt_s)` in its advance(): every free agent that has appeared (now_s >=
-  appear_at_s) moves by one tick;
+  appear_at_s) moves by one tick (in random arcs, or along its scripted route);
 - `look(ground, quads, now_ns)` in its outputs() at the camera's rate, before the camera
   frame: each vehicle's sightings (which go into its Sensors), and a free agent seen by any
   of them is spotted from then on;
@@ -33,7 +33,7 @@ from messages.scenario import Scenario
 from messages.scenario_free import FreeAgentSpec
 from messages.sightings import TargetSighting, TrueFreeAgent
 from sim.targets import detection
-from sim.targets.free_agent import BoxWorld, FreeAgentParams, FreeAgentState, step
+from sim.targets.free_agent import BoxWorld, FreeAgentParams, FreeAgentState, route_step, step
 
 NS = 1_000_000_000
 MOTION_STREAM = 0xF3EE  # the seeds' second words: streams apart from the sim's own generator
@@ -110,6 +110,7 @@ class FreeAgents:
             for index, spec in enumerate(self.specs)
         ]
         self.appeared = [False] * len(self.specs)
+        self.waypoint = [0] * len(self.specs)  # a scripted one's next waypoint (its route)
         self.spotted = [False] * len(self.specs)
         self._motion = [
             np.random.default_rng([self.seed, MOTION_STREAM, index])
@@ -123,6 +124,11 @@ class FreeAgents:
             if now_s < spec.appear_at_s:
                 continue
             self.appeared[index] = True
+            if spec.route:
+                self.states[index], self.waypoint[index] = route_step(
+                    self.states[index], spec.route, self.waypoint[index], spec.max_speed_mps, dt_s
+                )
+                continue
             self.states[index] = step(
                 self.states[index], self.params[index], dt_s, self._motion[index], self.world
             )

@@ -21,6 +21,12 @@ same as central's, agent/estimation/cv_filter.py) on the camera's fixes of that 
    conflict, has a point to move (agent/pipeline/avoid.py; it passes an unchanged command
    through untouched).
 
+In reaction mode (b) the Follow names a keep-in zone: a command whose speed would take the
+vehicle's front (or back, reversing) out of the zone within KEEP_IN_S, plus KEEP_IN_MARGIN_M,
+is cut to turning on the spot: the follower stops at its zone's edge, facing the target, and
+central hands the target to the next zone's owner. A vehicle already outside its zone is not
+held (it could not come back).
+
 After coast_s without any fix of its target the stage gives no command (stand still): a
 prediction that old is no place to drive to. Frames: world x/y (m), yaw CCW from +x (rad).
 """
@@ -28,7 +34,7 @@ prediction that old is no place to drive to. Frames: world x/y (m), yaw CCW from
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,6 +55,11 @@ CARROT_S = 1.0  # s: how far along the commanded arc the carrot for DRCA is put
 MIN_CARROT_M = 0.05  # m: a carrot this far ahead when the law asks for no speed
 EDGE_M = 1.0  # m: thickness of the boxes that stand for the map's edges
 INIT_SPEED_STD_MPS = 1.0  # prior velocity std of a fresh filter (a ground target's speed)
+# Keep-in: the look-ahead (s) at the commanded speed, as the carrot's; and a margin (m) for the
+# body (0.09 m by default) and the wheel loops' lag in stopping (at 0.45 m/s wheels and the
+# default 1.5 m/s^2 of the wheel PI's reach, a stop takes about 0.07 m).
+KEEP_IN_S = 1.0
+KEEP_IN_MARGIN_M = 0.2
 
 
 def follow_params(spec: FollowSpec) -> tuple[FollowParams, FieldParams]:
@@ -125,6 +136,8 @@ class Following:
         self.last_fix_s = -math.inf
         self.fixes = 0
         self._kf: KalmanFilter = cv_filter.make_filter()
+        # reaction mode (b): is a world point (m) inside the follower's zone (None: no zone)
+        self.inside: Callable[[float, float], bool] | None = None
 
     def start(self, target_id: str) -> None:
         """Follow target_id; a new target forgets the old one's filter."""
@@ -133,6 +146,7 @@ class Following:
 
     def stop(self) -> None:
         self.target_id, self.state, self.last_fix_s = None, None, -math.inf
+        self.inside = None
 
     def add_frame(self, frame: CameraFrame) -> None:
         """The camera's fixes of the target (it shows a free agent once someone saw it), with
@@ -184,6 +198,8 @@ class Following:
         left, right = wheel_speeds_mps(terms.k_hd_mps, terms.k_hphi_mps, k_obst, self.max_wheel_mps)
         speed_mps = 0.5 * (left + right)
         turn_rate_radps = (right - left) / self.axle_length_m
+        if self._leaves_zone(inp.pose, speed_mps):
+            speed_mps = 0.0
         ahead_m = speed_mps * CARROT_S if abs(speed_mps) * CARROT_S > MIN_CARROT_M else MIN_CARROT_M
         heading = yaw + turn_rate_radps * CARROT_S
         carrot = (x + ahead_m * math.cos(heading), y + ahead_m * math.sin(heading))
@@ -195,3 +211,12 @@ class Following:
             remaining_m=terms.distance_m,
             arrived=False,
         )
+
+    def _leaves_zone(self, pose: tuple[float, float, float], speed_mps: float) -> bool:
+        """Would this speed take the vehicle out of its keep-in zone (see the docstring)?"""
+        inside = self.inside
+        if inside is None or speed_mps == 0.0 or not inside(pose[0], pose[1]):
+            return False
+        reach_m = math.copysign(abs(speed_mps) * KEEP_IN_S + KEEP_IN_MARGIN_M, speed_mps)
+        x_m, y_m, yaw_rad = pose
+        return not inside(x_m + reach_m * math.cos(yaw_rad), y_m + reach_m * math.sin(yaw_rad))

@@ -228,3 +228,31 @@ def step(
         turn_rate_radps=rate,
         arc_remaining_s=state.arc_remaining_s - dt_s,
     )
+
+
+def route_step(
+    state: FreeAgentState,
+    route: Sequence[tuple[float, float]],
+    next_index: int,
+    speed_mps: float,
+    dt_s: float,
+) -> tuple[FreeAgentState, int]:
+    """A scripted free agent ([[free_agents]] route) over dt_s: straight toward its next
+    waypoint at speed_mps, on to the one after when it gets there within the tick; it stops at
+    the last. Returns the new state and the index of the waypoint it now heads for."""
+    budget_m = speed_mps * dt_s
+    x_m, y_m, yaw_rad = state.x_m, state.y_m, state.yaw_rad
+    while budget_m > 0.0 and next_index < len(route):
+        tx_m, ty_m = route[next_index]
+        gap_m = math.hypot(tx_m - x_m, ty_m - y_m)
+        if gap_m > 0.0:
+            yaw_rad = math.atan2(ty_m - y_m, tx_m - x_m)
+        if gap_m <= budget_m:
+            x_m, y_m, budget_m, next_index = tx_m, ty_m, budget_m - gap_m, next_index + 1
+        else:
+            x_m += (tx_m - x_m) / gap_m * budget_m
+            y_m += (ty_m - y_m) / gap_m * budget_m
+            budget_m = 0.0
+    speed = speed_mps if next_index < len(route) else 0.0
+    moved = replace(state, x_m=x_m, y_m=y_m, yaw_rad=yaw_rad, speed_mps=speed, turn_rate_radps=0.0)
+    return moved, next_index

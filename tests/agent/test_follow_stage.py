@@ -157,3 +157,35 @@ def test_follow_makes_the_mission_following_and_release_ends_it() -> None:
     assert mission.command(stale) is None and mission.task_id == "F1"
     mission.command(Release(header=header, vehicle_id=1, command_id=2))
     assert mission.mode is Mode.IDLE and mission.task_id == ""
+
+
+def test_a_follower_with_a_keep_in_stops_at_its_zone_edge_and_keeps_facing_the_target() -> None:
+    # Reaction mode (b): the zone is x < 5 m. The target drives on past it at 0.2 m/s; the
+    # follower trails it up to the edge and no farther, then turns on the spot to face it.
+    # Bounds: the stage cuts any speed whose look-ahead (speed x KEEP_IN_S + the margin)
+    # leaves the zone, so the vehicle's centre never crosses x = 5; it gets to within that
+    # look-ahead at the cruise the law asks near the edge (at most the wheel limit, 0.45 m/s):
+    # x > 5 - (0.45 x 1 + 0.2) m. Without the keep-in it crosses (the law's own behaviour).
+    edge_m = 5.0
+    kept = stage()
+    kept.inside = lambda x_m, y_m: x_m < edge_m
+    free = stage()
+    poses: dict[str, list[tuple[float, float, float]]] = {"kept": [], "free": []}
+    for name, following in (("kept", kept), ("free", free)):
+        x, y, yaw = 2.0, 10.0, 0.0
+        tx, ty = 3.5, 10.0
+        for k in range(round(40.0 / DT_S)):
+            t = k * DT_S
+            if k % CAMERA_EVERY == 0:
+                following.add_frame(frame(t, tx, ty))
+            command = following.step(FollowInput((x, y, yaw), t))
+            v, w = (command.speed_mps, command.turn_rate_radps) if command else (0.0, 0.0)
+            x, y, yaw = x + v * math.cos(yaw) * DT_S, y + v * math.sin(yaw) * DT_S, yaw + w * DT_S
+            tx, ty = tx + 0.2 * DT_S, ty + 0.02 * math.sin(t) * DT_S
+            poses[name].append((x, y, yaw))
+    assert max(p[0] for p in poses["kept"]) < edge_m
+    assert poses["kept"][-1][0] > edge_m - (MAX_WHEEL_MPS * 1.0 + 0.2)
+    x, y, yaw = poses["kept"][-1]
+    bearing = math.atan2(ty - y, tx - x)
+    assert abs(math.atan2(math.sin(bearing - yaw), math.cos(bearing - yaw))) < math.radians(10)
+    assert max(p[0] for p in poses["free"]) > edge_m + 3.0  # it trails the target on

@@ -230,3 +230,30 @@ def test_a_unit_sent_to_follow_keeps_its_follow_beside_the_surveillance_zones() 
     assert patrols[1] and patrols[3]  # the two others patrol zones of their own
     last_1, last_3 = patrols[1][-1][1], patrols[3][-1][1]
     assert last_1.zone_runs != last_3.zone_runs
+
+
+def test_the_reaction_switches_at_run_time_and_zones_needs_surveillance() -> None:
+    """SetMode.reaction (`swarm mode --reaction`): "none" stops sending followers, "closest"
+    sends one again; "zones" without surveillance is refused with a warning, and the status
+    says the reaction in force; `[central] reaction = "zones"` alone is refused, naming it."""
+    from central.config import central_config
+    from messages.central import SetMode
+    from messages.scenario import ScenarioError
+
+    node, _ = make()
+    switch = lambda reaction: node.handle(  # noqa: E731
+        0.05, SetMode(header=header(0, "operator/mode"), mode="auto", reaction=reaction)
+    )
+    switch("none")
+    assert node.status().reaction == "none"
+    assert all(f == [] for f in follows_per_frame(node, CONFIRM_SCANS + 2))
+    switch("zones")
+    assert node.status().reaction == "none"
+    assert any("reaction zones refused" in w for w in node.status().warnings)
+    switch("closest")
+    assert node.status().reaction == "closest"
+    follows = [f for fs in follows_per_frame(node, 3, start_s=1.0) for f in fs]
+    assert [f.vehicle_id for f in follows] == [2]  # the closest by path, as above
+    text = SCENARIO + '[central]\nreaction = "zones"\n'
+    with pytest.raises(ScenarioError, match=r"central.*surveillance = true"):
+        central_config(load_scenario_text(text), text, "zones.toml")

@@ -167,6 +167,17 @@ def _check_operator_commands(endpoint: str, fleet: str) -> None:
     assert switched.returncode == 0, switched.stderr
     status = json.loads(swarm("status", "--json").stdout)
     assert (status["mode"], status["objective"]) == ("auction", "minmax")
+    # the reaction to free agents alone: the coordination stays; zones need surveillance
+    reacting = swarm("mode", "--reaction", "none")
+    assert reacting.returncode == 0 and "reaction none" in reacting.stdout, reacting.stderr
+    status = json.loads(swarm("status", "--json").stdout)
+    assert (status["mode"], status["objective"], status["reaction"]) == (
+        "auction",
+        "minmax",
+        "none",
+    )
+    zones = swarm("mode", "--reaction", "zones")
+    assert zones.returncode == 1 and "needs [central] surveillance = true" in zones.stderr
 
 
 def _check_status_cli(endpoint: str, fleet: str) -> None:

@@ -83,3 +83,31 @@ def test_an_agent_refuses_a_zone_of_another_grid() -> None:
     kept = inbound.admit([good, wrong_grid, short], None, -1)
     assert kept == [good]
     assert sum(inbound.rejections.rejected.values()) == 2
+
+
+def test_a_follows_keep_in_round_trips_and_one_of_another_grid_is_refused() -> None:
+    """Reaction mode (b): the Follow's keep-in is a zone like a Patrol's, rebuilt cell for
+    cell; one that does not fit the agent's grid is refused like a Patrol's."""
+    from messages.command import Follow, KeepIn
+
+    scenario, _ = load_scenario(CITY)
+    inbound = AgentInbound(1, Keys("t"), scenario.map)
+    spec = inbound.spec
+    mask = np.random.default_rng(3).random((spec.rows, spec.cols)) < 0.5
+    keep_in = KeepIn(
+        rows=spec.rows, cols=spec.cols, cell_m=spec.cell_m, zone_runs=zone_runs(mask.ravel())
+    )
+    good = Follow(header=H, vehicle_id=1, command_id=5, target_id="F1", keep_in=keep_in)
+    decoded = msgspec.msgpack.decode(encode(good), type=Command)
+    assert isinstance(decoded, Follow) and decoded.keep_in is not None
+    assert np.array_equal(zone_mask(decoded.keep_in, spec), mask)
+    plain = msgspec.msgpack.decode(
+        encode(Follow(header=H, vehicle_id=1, command_id=6, target_id="F1")), type=Command
+    )
+    assert isinstance(plain, Follow) and plain.keep_in is None
+    wrong = msgspec.structs.replace(
+        good, command_id=7, keep_in=msgspec.structs.replace(keep_in, cols=spec.cols + 1)
+    )
+    kept = inbound.admit([good, wrong], None, -1)
+    assert kept == [good]
+    assert sum(inbound.rejections.rejected.values()) == 1

@@ -141,6 +141,13 @@ def test_speed_bounds_that_contradict_are_refused() -> None:
         ("x_m = 2.0\ny_m = 6.0", "x_m = 5.0\ny_m = 4.0", "free_agents[0].x_m", "inside"),
         # 0.1 m from the edge: closer than clearance_m / 2 = 0.2 m (the model's guarantee)
         ("x_m = 2.0\ny_m = 6.0", "x_m = 0.1\ny_m = 6.0", "free_agents[0].x_m", "edge"),
+        # a scripted route whose leg from (2, 6) to (8, 3.5) cuts the box (at x = 5, y = 4.75)
+        (
+            "appear_at_s = 4.0",
+            "appear_at_s = 4.0\nroute = [[2.0, 7.0], [8.0, 3.5]]",
+            "free_agents[0].route[1].x_m",
+            "leg to waypoint 1",
+        ),
     ],
 )
 def test_impossible_free_agents_name_the_field(old: str, new: str, field: str, needle: str) -> None:

@@ -12,6 +12,7 @@ import math
 from typing import Any
 
 import numpy as np
+import pytest
 
 from messages.keys import Keys
 from messages.scenario import Scenario, load_scenario_text
@@ -305,3 +306,34 @@ camera_dropout = 0.0
     assert [a.spotted for a in of_type(out, Truth)[0].free_agents] == [True, False]
     (frame,) = of_type(out, CameraFrame)
     assert [f.object_id for f in frame.fixes if f.object_kind == "free_agent"] == ["F1"]
+
+
+def test_a_scripted_free_agent_drives_its_route_at_its_speed_and_stops_at_the_end() -> None:
+    # From (1, 1) to (3, 1), then to (3, 4): 5 m at 0.5 m/s. At every tick its true position
+    # is the point of the polyline 0.5 m/s x t along it (written out here), and from 10 s on
+    # it stands on the last waypoint.
+    text = """
+name = "scripted"
+[map]
+width_m = 6.0
+height_m = 6.0
+[[vehicles]]
+id = 1
+x_m = 5.0
+y_m = 5.0
+[[free_agents]]
+id = "F1"
+x_m = 1.0
+y_m = 1.0
+max_speed_mps = 0.5
+route = [[3.0, 1.0], [3.0, 4.0]]
+"""
+    sim = make_sim(load_scenario_text(text))
+    dt_s = sim.config.dt_s
+    for k in range(1, round(12.0 / dt_s)):
+        sim.outputs()
+        sim.advance({})
+        (agent,) = sim.truth().free_agents
+        along_m = min(0.5 * k * dt_s, 5.0)
+        expected = (1.0 + along_m, 1.0) if along_m <= 2.0 else (3.0, 1.0 + along_m - 2.0)
+        assert (agent.x_m, agent.y_m) == pytest.approx(expected, abs=1e-9), k
