@@ -38,13 +38,16 @@ typecheck: $(STAMP_DEV)
 unit: $(STAMP_DEV)
 	$(BIN)/python -m pytest -q -m "not integration"
 
-# Two phases (tests/conftest.py): two workers for what is judged in sim time, then the tests
-# that run against the wall clock alone. First the numba kernels, once (swarm warm: 40 s
-# cold, 4 s warm; beside mypy), or every process that needs one compiles it at the same time.
+# Three phases (tests/conftest.py): two workers for what is judged in sim time, two for the
+# tests that run against the wall clock, then the file that counts its own late ticks, alone
+# (SOLO_FILES). First the numba kernels, once (swarm warm: 40 s cold, 4 s warm; beside mypy),
+# or every process that needs one compiles it at the same time.
+SOLO := tests/integration/test_realtime_health.py
 test: lint $(STAMP_DEV)
 	$(BIN)/swarm warm & warm=$$!; $(BIN)/mypy; typed=$$?; wait $$warm && [ $$typed = 0 ]
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not campaign and not realtime"
-	$(BIN)/python -m pytest -q -m "realtime and not campaign"
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "realtime and not solo and not campaign"
+	$(BIN)/python -m pytest -q -m "solo and not campaign" $(SOLO)
 
 # Repeated runs (N trials, N seeds, chaos, soak) that print their figures: tests/campaign/.
 # `make test` runs one short instance of each; these take tens of minutes.

@@ -73,7 +73,12 @@ class AgentNode:
         self.estimation = Estimation((start.x_m, start.y_m, start.yaw_rad), params)
         self.planning = MapAndPlan(scenario, vp.body_radius_m + config.inflation_margin_m)
         self.tracking = Tracking(config.pursuit)
-        max_wheel_mps = vp.max_wheel_speed_radps * vp.wheel_radius_m
+        # The trailing law's wheel limit: the pure pursuit's cruise (0.35 of the motors' 0.45 m/s
+        # by default), not the motors' top speed: a wheel asked for what its motor gives only at
+        # full duty lags its setpoint, and self-diagnosis reads that lag as a wheel fault (a new
+        # owner closing on its target in the zone handoff run: wheel_residual, degraded).
+        top_mps = vp.max_wheel_speed_radps * vp.wheel_radius_m
+        max_wheel_mps = min(top_mps, config.pursuit.max_speed_mps)
         self.following = Following(  # mode "following": the trailing law (issue 12)
             scenario.follow, scenario.map, vp.axle_length_m, max_wheel_mps
         )

@@ -91,6 +91,7 @@ class BatchRun:
                         self._deliver(self.central.handle(now_s, message))
                 case GoTo() | Hold() | Land() | FollowRoute() | Release() | Follow() | Patrol():
                     self.inboxes[message.vehicle_id].append(message)
+                    self.monitor.feed(message)  # as the launcher's monitor hears command_all
                 case Actuation():
                     self.actuations[message.vehicle_id] = message
                 case Intent():

@@ -17,12 +17,13 @@ from typing import Any
 import msgspec
 
 from messages.central import Assignment
-from messages.command import FollowRoute, GoTo, Hold, Land, Patrol, Release
+from messages.command import Follow, FollowRoute, GoTo, Hold, Land, Patrol, Release
 from messages.scenario import Scenario
 from messages.sim import Truth
 from messages.vehicle import Health, Mode, PathPlan, VehicleState
 from sim.event_order import ordered_events
 from sim.spotting import SpottingJudge
+from sim.surveillance_trace import SurveillanceTrace
 
 NS = 1e9
 HISTORY_TICKS = 400  # truth kept to judge a late message at its own stamp (20 s at 20 Hz)
@@ -60,6 +61,7 @@ class RunMonitor:
         self.scenario = scenario
         self.radius_m = scenario.success.reach_radius_m
         self.spotting = SpottingJudge(scenario)  # surveillance: every free agent spotted
+        self.surveillance = SurveillanceTrace()  # zones, free agents, following: for plots
         self.targets = {t.id: TargetProgress(t.id, t.x_m, t.y_m) for t in scenario.targets}
         self.truth: Truth | None = None
         self.states: dict[int, VehicleState] = {}
@@ -141,8 +143,10 @@ class RunMonitor:
                 self._ahead.append(message)  # judged when the truth of its stamp is here
             else:
                 self._judge(message)
-        elif isinstance(message, GoTo | FollowRoute | Release | Hold | Land | Patrol):
+        elif isinstance(message, GoTo | FollowRoute | Release | Hold | Land | Patrol | Follow):
             self.commands_seen.setdefault((message.vehicle_id, message.command_id), self.sim_time_s)
+            if isinstance(message, Patrol | Follow):
+                self.surveillance.on_command(message)
 
     def _judge(self, message: VehicleState | Assignment) -> None:
         if isinstance(message, VehicleState):
@@ -174,6 +178,7 @@ class RunMonitor:
                 )
         self.truth = truth
         self.spotting.observe(truth)
+        self.surveillance.on_truth(truth)
         if len(self._history_ns) == HISTORY_TICKS:
             self._history.pop(self._history_ns[0], None)
         self._history_ns.append(truth.sim_time_ns)
@@ -239,6 +244,7 @@ class RunMonitor:
     def _on_state(self, state: VehicleState) -> None:
         """Arrivals: each target in the vehicle's visited_ids that it was sent to."""
         self.states[state.vehicle_id] = state
+        self.surveillance.on_state(state)
         acked = self.acked_command_id.get(state.vehicle_id, -1)
         self.acked_command_id[state.vehicle_id] = max(acked, state.last_command_id)
         self.estimated_xy.setdefault(state.vehicle_id, []).append(
@@ -399,7 +405,7 @@ class RunMonitor:
                 | ({"altitude": self.true_z.get(v.id, [])} if v.id in self.flying else {})
                 for v in self.scenario.vehicles
             },
-        }
+        } | self.surveillance.trace()
 
     def command_counts(self) -> dict[str, Any]:
         """Commands seen on the bus, how many the vehicles' states acknowledged (or superseded

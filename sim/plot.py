@@ -1,5 +1,8 @@
 """`swarm plot RUN`: planned vs true vs estimated paths per vehicle, and the deviation from
-the plan over time (in the spirit of the paper's Fig. 6), as a PNG."""
+the plan over time (in the spirit of the paper's Fig. 6), as a PNG. With surveillance and free
+agents (issue 12) it also shades each unit's zone (its newest Patrol or keep-in, in its
+colour), draws every free agent's true track (black, dotted, its id at the start) and
+thickens a vehicle's true path where it followed one."""
 
 from __future__ import annotations
 
@@ -11,6 +14,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from messages.zone import zone_cells
 
 
 def deviation_from_paths(
@@ -35,6 +40,15 @@ def deviation_from_paths(
         u = np.clip(np.einsum("ij,ij->i", np.array([x, y]) - a, ab) / lengths, 0.0, 1.0)
         out[i] = float(np.min(np.hypot(*(np.array([x, y]) - (a + u[:, None] * ab)).T)))
     return out
+
+
+def zone_masks(trace: dict[str, Any]) -> dict[int, np.ndarray]:
+    """Each unit's zone in the trace, bool (rows, cols) on the map's grid (row 0 at y = 0)."""
+    masks = {}
+    for vid, zone in trace.get("zones", {}).items():
+        cells = zone_cells(zone["runs"], zone["rows"] * zone["cols"])
+        masks[int(vid)] = np.array(cells, dtype=bool).reshape(zone["rows"], zone["cols"])
+    return masks
 
 
 def plot_trace(trace: dict[str, Any], out: Path) -> dict[int, float]:
@@ -69,8 +83,11 @@ def plot_trace(trace: dict[str, Any], out: Path) -> dict[int, float]:
     worst: dict[int, float] = {}
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     vehicles = sorted(trace["vehicles"].items(), key=lambda kv: int(kv[0]))
-    for index, (vid, data) in enumerate(vehicles):
-        colour = colours[index % len(colours)]
+    colour_of = {int(vid): colours[i % len(colours)] for i, (vid, _) in enumerate(vehicles)}
+    _plot_zones(world, trace, colour_of)
+    _plot_free_agents(world, trace, colour_of)
+    for vid, data in vehicles:
+        colour = colour_of[int(vid)]
         true = np.asarray(data["true"], dtype=float).reshape(-1, 3)
         estimated = np.asarray(data["estimated"], dtype=float).reshape(-1, 3)
         for n, (_, points) in enumerate(data["paths"]):
@@ -95,6 +112,8 @@ def plot_trace(trace: dict[str, Any], out: Path) -> dict[int, float]:
                 label=f"{vid} estimated",
             )
         dev = deviation_from_paths(true, [(t, p) for t, p in data["paths"]])
+        for start_s, end_s, _target in trace.get("following", {}).get(vid, []):
+            dev[(true[:, 0] >= start_s) & (true[:, 0] <= end_s)] = np.nan  # no plan to follow
         if np.isfinite(dev).any():
             deviation.plot(true[:, 0], dev * 100, color=colour, label=f"vehicle {vid}")
             worst[int(vid)] = float(np.nanmax(dev))
@@ -124,6 +143,35 @@ def plot_trace(trace: dict[str, Any], out: Path) -> dict[int, float]:
     return worst
 
 
+def _plot_zones(world: Any, trace: dict[str, Any], colour_of: dict[int, str]) -> None:
+    """Each unit's zone shaded in its colour."""
+    from matplotlib.colors import to_rgba
+
+    for vid, mask in zone_masks(trace).items():
+        cell_m = trace["zones"][str(vid)]["cell_m"]
+        rgba = np.zeros((*mask.shape, 4))
+        rgba[mask] = to_rgba(colour_of.get(vid, "0.5"), alpha=0.18)
+        rows, cols = mask.shape
+        world.imshow(rgba, origin="lower", extent=(0, cols * cell_m, 0, rows * cell_m), zorder=0)
+
+
+def _plot_free_agents(world: Any, trace: dict[str, Any], colour_of: dict[int, str]) -> None:
+    """Free agents' true tracks; a vehicle's true path thick where it followed one."""
+    for name, samples in trace.get("free_agents", {}).items():
+        track = np.asarray(samples, dtype=float).reshape(-1, 3)
+        if len(track):
+            world.plot(track[:, 1], track[:, 2], "k:", lw=1.2)
+            world.plot(track[0, 1], track[0, 2], "kx", ms=7)
+            world.annotate(
+                name, (track[0, 1], track[0, 2]), textcoords="offset points", xytext=(4, -10)
+            )
+    for vid, stretches in trace.get("following", {}).items():
+        true = np.asarray(trace["vehicles"][vid]["true"], dtype=float).reshape(-1, 3)
+        for start_s, end_s, _target in stretches:
+            part = true[(true[:, 0] >= start_s) & (true[:, 0] <= end_s)]
+            world.plot(part[:, 1], part[:, 2], "-", color=colour_of[int(vid)], lw=4, alpha=0.4)
+
+
 def _plot_altitudes(axes: Any, flying: list[tuple[str, Any]], heights: list[Any]) -> None:
     """True altitude (m) over sim time per quadrotor, with the buildings' heights dotted."""
     for vid, samples in sorted(flying, key=lambda kv: int(kv[0])):
@@ -140,7 +188,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="swarm plot",
         description="Draw a `swarm up` run: planned, true and estimated paths per vehicle, "
-        "and the true deviation from the plan over time (PNG).",
+        "and the true deviation from the plan over time (PNG); with surveillance, each "
+        "unit's zone, the free agents' tracks and who followed them.",
     )
     parser.add_argument(
         "run",

@@ -1,10 +1,16 @@
-"""The suite's two phases (`make test`): most tests run on two workers (pytest-xdist, one
-per core, a whole file to a worker), then the tests that run against the wall clock run
-alone, one at a time, marked `realtime` here by file: real-time swarms and MAVLink links,
-whose deadlines another worker's load would make them miss (a late tick is what they judge,
-so it must be theirs). Lockstep and batch runs are judged in sim time and do not care, nor do
-the autopilot emulator's own tests that step it by hand (sim/test_autopilot_flight.py) or
-read the launcher's flags (sim/test_launcher_mavlink.py)."""
+"""The suite's phases (`make test`): most tests run on two workers (pytest-xdist, one per
+core, a whole file to a worker); then the tests that run against the wall clock, marked
+`realtime` here by file (real-time swarms and MAVLink links), also on two workers; then the
+one file that judges late ticks across processes, marked `solo`, alone.
+
+Why real-time tests may share the machine two at a time: they spend most of their wall time
+waiting on the clock (measured: 0.9 of a core on average over the phase, 324 CPU-s in 358 s
+serially), and their bounds are in simulated time or wide against a tick; two of them side by
+side use the 2 cores without starving either. The solo file, test_realtime_health.py, loads
+its agents on purpose and counts their late ticks: another test's load would be counted as
+theirs. Lockstep and batch runs are judged in sim time and do not care, nor do the autopilot
+emulator's own tests that step it by hand (sim/test_autopilot_flight.py) or read the
+launcher's flags (sim/test_launcher_mavlink.py)."""
 
 from __future__ import annotations
 
@@ -38,18 +44,32 @@ REALTIME_FILES = frozenset(
 )
 
 
+# Judged on the late ticks of their own processes: they run alone, after the rest (Makefile).
+SOLO_FILES = frozenset({"integration/test_realtime_health.py"})
+
+
 # The files that take the longest (minutes of wall time, `pytest --durations`), started
 # first: each worker takes whole files in the order collected, so a long one left to the end
 # runs alone on one core while the other worker waits (longest processing time first).
 LONGEST_FIRST = (
     "faults/test_quad_fault_runs.py",
+    "integration/test_chaos_short.py",
     "integration/test_central_restart.py",
     "sim/test_shipped_scenarios.py",
     "integration/test_avoidance.py",
     "integration/test_forged_input.py",
     "faults/test_faults.py",
     "integration/test_many_targets.py",
+    "integration/test_fuzz.py",
     "sim/test_batch_quad.py",
+    # the real-time phase's
+    "integration/test_mavlink_up.py",
+    "integration/test_operator.py",
+    "integration/test_partition.py",
+    "integration/test_autopilot_link.py",
+    "deploy/test_service_start.py",
+    "integration/test_robustness.py",
+    "integration/test_supervision.py",
 )
 
 
@@ -62,6 +82,8 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     for item in items:
         if _relative(item) in REALTIME_FILES:
             item.add_marker(pytest.mark.realtime)
+        if _relative(item) in SOLO_FILES:
+            item.add_marker(pytest.mark.solo)
     rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
     items.sort(key=lambda item: rank.get(_relative(item) or "", len(rank)))  # stable
 

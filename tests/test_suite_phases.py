@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.conftest import LONGEST_FIRST, REALTIME_FILES, TESTS
+from tests.conftest import LONGEST_FIRST, REALTIME_FILES, SOLO_FILES, TESTS
 
 
 def test_every_realtime_file_exists() -> None:
@@ -27,3 +27,13 @@ def test_realtime_files_are_marked(request: pytest.FixtureRequest) -> None:
     }
     collected = {str(item.path.relative_to(TESTS).as_posix()) for item in items}
     assert marked == REALTIME_FILES & collected
+
+
+def test_the_solo_files_are_realtime_and_the_makefile_runs_them_alone() -> None:
+    """The Makefile's last phase names exactly the solo files (it runs them by path, without
+    collecting the whole suite again)."""
+    assert SOLO_FILES <= REALTIME_FILES
+    makefile = (TESTS.parent / "Makefile").read_text()
+    (line,) = [x for x in makefile.splitlines() if x.startswith("SOLO :=")]
+    named = {p.removeprefix("tests/") for p in line.split(":=", 1)[1].split()}
+    assert named == set(SOLO_FILES)

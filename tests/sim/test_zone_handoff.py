@@ -11,9 +11,12 @@ tests/sim/follow_run.py (range, field of view, line of sight), the zones central
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -22,6 +25,7 @@ from scipy import ndimage
 from messages.scenario import Scenario, load_scenario_text
 from messages.vehicle import Mode
 from sim.batch import BatchRun
+from sim.plot import plot_trace, zone_masks
 
 pytestmark = pytest.mark.slow
 
@@ -116,6 +120,9 @@ class HandoffFigures:
     handoffs: list[tuple[int, int]] = field(default_factory=list)
     log: list[str] = field(default_factory=list)
     end_x_m: float = 0.0
+    trace: dict[str, Any] = field(default_factory=dict)  # the monitor's, for swarm plot
+    health: list[dict[str, Any]] = field(default_factory=list)  # every change any reported
+    zones: dict[int, np.ndarray] = field(default_factory=dict)  # central's, per unit
 
 
 class _Lines(logging.Handler):
@@ -138,7 +145,8 @@ def run_handoff(seed: int) -> HandoffFigures:
     nobody_since: float | None = None
     route_s = math.dist(*ROUTE) / TARGET_MPS
     logger, lines = logging.getLogger("zenswarm.central"), _Lines()
-    level, logger.level = logger.level, logging.INFO
+    level = logger.level
+    logger.setLevel(logging.INFO)  # (setLevel, not .level: the logger caches its checks)
     logger.addHandler(lines)
     try:
         while batch.sim.time_s < route_s + 5.0:
@@ -182,6 +190,10 @@ def run_handoff(seed: int) -> HandoffFigures:
     figures.handoffs = [(h.from_id, h.to_id) for h in follow.handoffs]
     figures.divisions = policy.divisions
     figures.log = [line for line in lines.lines if "handoff" in line]
+    figures.trace = json.loads(json.dumps(batch.monitor.trace()))  # as trace.json holds it
+    figures.health = batch.monitor.health_events
+    assert policy.zones is not None
+    figures.zones = {unit: policy.zones.zone(unit) for unit in policy.zones.unit_ids}
     return figures
 
 
@@ -213,5 +225,30 @@ def test_every_unit_stays_in_its_zone(figures: HandoffFigures) -> None:
     assert max(figures.outside_m.values()) <= ZONE_BAND_M
 
 
-def test_no_contact(figures: HandoffFigures) -> None:
+def test_no_contact_and_no_vehicle_ever_reports_a_fault(figures: HandoffFigures) -> None:
     assert figures.contacts == 0
+    assert [e for e in figures.health if e["level"] != "ok"] == []
+
+
+def test_swarm_plot_draws_the_zones_the_track_and_who_followed(
+    figures: HandoffFigures, tmp_path: Path
+) -> None:
+    """The run's trace (what the monitor heard on the bus and the sim's truth) holds the zones
+    central divided, cell for cell, the free agent's true track to the route's end, and the
+    three followers' stretches in the order of the handoffs; the plot shades the zones."""
+    import matplotlib.image
+
+    trace = figures.trace
+    masks = zone_masks(trace)
+    assert set(masks) == set(figures.zones)
+    assert all(np.array_equal(masks[unit], figures.zones[unit]) for unit in masks)
+    track = trace["free_agents"]["F1"]
+    assert track[-1][1:] == pytest.approx(list(ROUTE[-1]))
+    following = trace["following"].items()
+    starts = sorted((s[0], int(v)) for v, stretches in following for s in stretches)
+    assert [v for _t, v in starts] == [1, 2, 3]
+    plot_trace(trace, tmp_path / "zones.png")
+    plot_trace({k: v for k, v in trace.items() if k != "zones"}, tmp_path / "plain.png")
+    shaded = matplotlib.image.imread(tmp_path / "zones.png")
+    plain = matplotlib.image.imread(tmp_path / "plain.png")
+    assert shaded.shape == plain.shape and not np.array_equal(shaded, plain)
