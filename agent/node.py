@@ -10,7 +10,6 @@ Zenoh here: the process shell (agent/process.py), a batch simulator or a test dr
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
 from operator import attrgetter
 from typing import Any
 
@@ -24,7 +23,7 @@ from agent.health.deadlines import OVERLOADED, DeadlineMonitor
 from agent.inbound import AgentInbound
 from agent.mission import MOVING, CentralWatch, Command, Effect, Event, Mission
 from agent.neighbours import NeighbourTable
-from agent.patrol import PatrolLoop, patrol_radius_m, plan_patrol, zone_mask
+from agent.patrol import PatrolLoop, keep_in_test, patrol_radius_m, plan_patrol, zone_mask
 from agent.pipeline import NS
 from agent.pipeline.avoid import Avoidance, AvoidInput, neighbour_from
 from agent.pipeline.control import Control, ControlInput
@@ -272,19 +271,7 @@ class AgentNode:
         elif effect is not None:
             self._carry_out(effect)
             if effect is Effect.START_FOLLOW and isinstance(command, Follow):
-                self.following.inside = self._keep_in(command)
-
-    def _keep_in(self, command: Follow) -> Callable[[float, float], bool] | None:
-        """Reaction mode (b): the test of a point (world m) against the Follow's zone."""
-        if command.keep_in is None:
-            return None
-        spec, zone = self.grid.spec, zone_mask(command.keep_in, self.grid.spec)
-
-        def inside(x_m: float, y_m: float) -> bool:
-            row, col = spec.world_to_cell(x_m, y_m)
-            return spec.in_bounds(row, col) and bool(zone[row, col])
-
-        return inside
+                self.following.inside = keep_in_test(command.keep_in, self.grid.spec)
 
     def _carry_out(self, effect: Effect, path: WorldPath | None = None) -> None:
         """Do what a mission transition asks of the stages."""

@@ -17,6 +17,7 @@ spaced for r, and the repair of coverage.py only checks distances.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,6 +50,21 @@ def zone_mask(command: Patrol | KeepIn, spec: GridSpec) -> np.ndarray:
         raise ValueError(problem)
     cells = zone_cells(command.zone_runs, spec.rows * spec.cols)
     return np.array(cells, dtype=bool).reshape(spec.rows, spec.cols)
+
+
+def keep_in_test(
+    keep_in: KeepIn | None, spec: GridSpec
+) -> Callable[[float, float], bool] | None:
+    """Reaction mode (b): is a world point (m) in a Follow's keep-in zone (None: no zone)?"""
+    if keep_in is None:
+        return None
+    zone = zone_mask(keep_in, spec)
+
+    def inside(x_m: float, y_m: float) -> bool:
+        row, col = spec.world_to_cell(x_m, y_m)
+        return spec.in_bounds(row, col) and bool(zone[row, col])
+
+    return inside
 
 
 def patrol_radius_m(detection: GroundDetectionSpec) -> float:

@@ -7,6 +7,10 @@ estimate (agent/pipeline/quad_estimate.py: aligned at rest, then IMU + camera + 
 -> avoid (DRCA in 3D, vertical offsets allowed, every outer_every ticks)
 -> control (QuadCascade: position setpoint at the carrot, yaw toward travel) -> rotor speeds.
 
+Surveillance (agent/quad_tasks.py): a Patrol flies its zone's coverage loop at the cruise
+altitude through the same carrot; a Follow trails the free agent with eq. 3 as a velocity
+setpoint, through DRCA, inside its keep-in zone if it has one.
+
 Flight phases follow the mission's modes: on the ground with no task the motors are off; a
 task climbs to the cruise altitude and flies the leg; on arrival (and while holding or
 blocked) it hovers where it is; Land (and a critical battery) descends at land_speed_mps and
@@ -21,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from agent.avoidance import Drca, Neighbour, NoAvoidance, OwnVehicle
+from agent.avoidance import Drca, NoAvoidance, OwnVehicle
 from agent.bidding import BIDDING_MODES, FREE_MODES
 from agent.config import AgentConfig
 from agent.control.cascade import QuadCascade
@@ -37,17 +41,19 @@ from agent.health.quad_diagnosis import QuadDiagnoser, QuadObservation, electric
 from agent.inbound import AgentInbound
 from agent.mission import CentralWatch, Command, Effect, Event, Mission
 from agent.neighbours import NeighbourTable
+from agent.patrol import keep_in_test
 from agent.pipeline import NS
-from agent.pipeline.avoid import MIN_HORIZON_S
+from agent.pipeline.avoid import MIN_HORIZON_S, neighbour_from
 from agent.pipeline.quad_estimate import QuadEstimation, own_quad_fixes
 from agent.planning.astar import PlanStatus
 from agent.planning.astar3d import VoxelPlanner, WorldPath3D
 from agent.planning.flight_plan import FlightMapParams, FlightPlanner
 from agent.planning.flight_replan import remaining_path
 from agent.quad_reports import Flying, QuadOutbox, vec3
+from agent.quad_tasks import QuadSurveillance
 from agent.sightings import forward_sightings
 from messages.central import BidRequest
-from messages.command import FollowRoute, GoTo, Hold, Land, Release
+from messages.command import Follow, FollowRoute, GoTo, Hold, Land, Patrol, Release
 from messages.keys import Keys
 from messages.scenario import Scenario, find_vehicle
 from messages.sim import Actuation, CameraFrame, Sensors
@@ -85,28 +91,6 @@ def cascade_params(scenario: Scenario) -> CascadeParams:
         mixer=mixer,
         gravity_mps2=q.gravity_mps2,
         velocity=VelocityGains(ki_per_s2=(HORIZONTAL_VELOCITY_KI_PER_S2, 2.0)),
-    )
-
-
-def neighbour_3d(intent: Intent, horizon_s: float) -> Neighbour:
-    """A neighbour for the 3D avoider from its Intent (ground robots: z = 0). One that stops
-    at its goal within horizon_s is given the mean velocity that brings it there at the
-    horizon's end, as on the ground (agent/pipeline/avoid.py neighbour_from): units stopping
-    on neighbouring rendezvous slots are not in conflict."""
-    velocity = np.array(intent.velocity_mps, dtype=float)
-    speed = float(np.linalg.norm(velocity))
-    if speed > 1e-6:
-        velocity *= min(1.0, intent.remaining_m / (speed * horizon_s))
-    return Neighbour(
-        vehicle_id=intent.vehicle_id,
-        position_m=np.array(intent.position_m),
-        velocity_mps=velocity,
-        stamp_s=intent.header.stamp_ns / NS,
-        priority=intent.priority,
-        body_radius_m=intent.body_radius_m,
-        carrot_m=np.array(intent.carrot_m),
-        stuck=intent.stuck,
-        parked=intent.parked,
     )
 
 
@@ -171,6 +155,7 @@ class QuadAgentNode:
         self.descent: TwoRotorDescent | None = None  # a rotor died: down on two
         self.distance_m = 0.0
         self.ticks = 0
+        self.tasks = QuadSurveillance(scenario, flight, quad.body_radius_m)  # quad_tasks.py
 
     # what the batch run and tests read
     @property
@@ -193,6 +178,7 @@ class QuadAgentNode:
             match message:
                 case Sensors() if message.vehicle_id == self.vehicle_id:
                     reading = message
+                    self.tasks.target.add_sightings(message.sightings)
                     self.neighbours.set_radio(
                         message.neighbour_delay_s, message.neighbour_drop_fraction
                     )
@@ -200,7 +186,8 @@ class QuadAgentNode:
                     self.neighbours.receive(message, self._now_s())
                 case CameraFrame():
                     self.estimation.add_fixes(own_quad_fixes(message, self.vehicle_id))
-                case GoTo() | Hold() | Land() | FollowRoute() | Release() if (
+                    self.tasks.target.add_frame(message)
+                case GoTo() | Hold() | Land() | FollowRoute() | Release() | Follow() | Patrol() if (
                     message.vehicle_id == self.vehicle_id
                 ):
                     self._command(message)
@@ -321,12 +308,19 @@ class QuadAgentNode:
         """Track the carrot while going, hover at the hold point, or descend to land."""
         here = np.asarray(estimate.position_m, dtype=float)
         velocity = np.asarray(estimate.velocity_mps, dtype=float)
-        if self.mission.mode is Mode.GOING and self.tracker is not None:
+        if self.mission.mode is Mode.FOLLOWING:
+            trailing = self._trail(here, velocity, dt_s)
+            if trailing is not None:
+                return trailing
+        flying = self.mission.mode in (Mode.GOING, Mode.PATROLLING)
+        if flying and self.tracker is not None:
             carrot = self.tracker.step(here, float(np.linalg.norm(velocity)), dt_s, self._now_s())
             self.last_carrot = carrot
             if self.ticks % self.config.flight.outer_every == 0:
                 self._avoid(here, velocity, carrot)
-            if carrot.arrived:
+            if carrot.arrived and self.mission.mode is Mode.PATROLLING:
+                self._fly_patrol(self.tasks.piece + 1)  # the next piece, lap after lap
+            elif carrot.arrived:
                 self.hold_m = carrot.carrot_m
                 self._carry_out(self.mission.arrived(self.central_lost()))
             target, feed = np.array(carrot.carrot_m), np.array(carrot.velocity_mps)
@@ -350,6 +344,25 @@ class QuadAgentNode:
             )
         return PositionSetpoint(self.hold_m, (0.0, 0.0, 0.0), self.yaw_sp)
 
+    def _trail(
+        self, here: np.ndarray, velocity: np.ndarray, dt_s: float
+    ) -> PositionSetpoint | None:
+        """Following: eq. 3 as a velocity setpoint (agent/quad_tasks.py), kept off the
+        buildings and inside the keep-in zone, through DRCA; None (hover where it is) with no
+        fresh estimate of the target."""
+        feed = self.tasks.feed(here, self._now_s(), self._is_free)
+        if feed is None:
+            return None
+        if self.ticks % self.config.flight.outer_every == 0:
+            speed = math.hypot(feed[0], feed[1])
+            carrot = here + (feed / speed if speed > 1e-6 else np.zeros(3))
+            self._avoid_toward(here, velocity, carrot, speed, speed * self.avoid_params.horizon_s)
+        if self.avoid_velocity is not None:
+            feed = self.avoid_velocity
+        self.hold_m = None  # a lost target is held where the vehicle is then
+        self._turn_yaw(feed, dt_s)
+        return PositionSetpoint(vec3(here + feed * 0.2), vec3(feed), self.yaw_sp)
+
     def _acceleration_lead(self, velocity_mps: np.ndarray, dt_s: float) -> np.ndarray:
         """The carrot's acceleration fed forward through the velocity loop: the cascade takes
         no acceleration setpoint, but its velocity loop turns an error e into kp e of
@@ -372,26 +385,38 @@ class QuadAgentNode:
     def _avoid(self, here: np.ndarray, velocity: np.ndarray, carrot: CarrotOutput) -> None:
         """DRCA in 3D on a carrot 1 m ahead on the path: a velocity override while dodging."""
         assert self.tracker is not None
-        now_s = self._now_s()
-        near = self.neighbours.within(
-            here[0], here[1], self.config.avoidance.neighbour_range_m, now_s
-        )
         ahead = self.tracker.point(min(self.tracker.length_m, carrot.progress_m + 1.0))
         # not the carrot's own speed: that is 0 while the leash holds it for a vehicle held
         # back, which would switch avoidance off and leave the position loop pulling the
         # vehicle to a carrot beyond the neighbour that held it (a contact in the MAVLink run)
         preferred = carrot.wanted_speed_mps
+        remaining_m = self.tracker.length_m - carrot.progress_m
+        self._avoid_toward(here, velocity, np.asarray(ahead), preferred, remaining_m)
+
+    def _avoid_toward(
+        self,
+        here: np.ndarray,
+        velocity: np.ndarray,
+        ahead: np.ndarray,
+        preferred: float,
+        remaining_m: float,
+    ) -> None:
+        """DRCA toward the point ahead at the preferred speed, remaining_m from its stop."""
+        now_s = self._now_s()
+        near = self.neighbours.within(
+            here[0], here[1], self.config.avoidance.neighbour_range_m, now_s
+        )
         own = OwnVehicle(self.vehicle_id, here, velocity, self.priority, self.body_radius_m)
         horizon_s = self.avoid_params.horizon_s
         # look for conflicts until this vehicle stops at its goal, not beyond (as on the ground)
-        until_stop_s = (self.tracker.length_m - carrot.progress_m) / max(preferred, 1e-3)
+        until_stop_s = remaining_m / max(preferred, 1e-3)
         look_s = min(horizon_s, max(until_stop_s, MIN_HORIZON_S))
         self.avoider.params = dataclasses.replace(
             self.avoid_params,
             horizon_s=look_s,
             safety_horizon_s=min(look_s, self.avoid_params.safety_horizon_s),
         )
-        neighbours = [neighbour_3d(i, horizon_s) for i in near]
+        neighbours = [neighbour_from(i, horizon_s, dims=3) for i in near]
         result = self.avoider.step(own, ahead, preferred, neighbours, now_s, self._is_free)
         self.conflicts, self.stuck = result.conflicts, result.stuck
         if not result.active:
@@ -424,8 +449,28 @@ class QuadAgentNode:
 
     def _command(self, command: Command) -> None:
         effect = self.mission.command(command)
-        if effect is not None:
+        if effect is Effect.PATROL and isinstance(command, Patrol):
+            self._start_patrol(command)
+        elif effect is not None:
             self._carry_out(effect)
+            if effect is Effect.START_FOLLOW and isinstance(command, Follow):
+                self.tasks.target.inside = keep_in_test(command.keep_in, self.inbound.spec)
+
+    def _start_patrol(self, command: Patrol) -> None:
+        """Plan the zone's loop (agent/quad_tasks.py) and climb onto it; a zone with no loop
+        leaves the vehicle idle (hovering, or on the ground)."""
+        self._carry_out(Effect.STOP)
+        if self.tasks.plan(command, self._position()):
+            self._fly_patrol(-1)
+        else:
+            self.mission.on(Event.RELEASE)
+
+    def _fly_patrol(self, piece: int) -> None:
+        """Fly piece k of the patrol at the cruise altitude (-1: the climb onto the loop)."""
+        points = self.tasks.points(piece, self._position(), self.planner)
+        self.tracker = Carrot3D(self.carrot_params, points)
+        self.path_m, self.outbox.new_path, self.airborne = points, True, True
+        self.hold_m, self.avoid_velocity, self.last_feed = None, None, None
 
     def _carry_out(self, effect: Effect, path: WorldPath3D | None = None) -> None:
         match effect:
@@ -440,10 +485,15 @@ class QuadAgentNode:
                     self.tracker.schedule(now_s, arrive_at_s)
                 self.path_m, self.outbox.new_path, self.airborne = path.points_xyz, True, True
                 self.hold_m, self.avoid_velocity, self.last_feed = None, None, None
-            case Effect.STOP | Effect.DROP_TASK:
+            case Effect.STOP | Effect.DROP_TASK | Effect.START_FOLLOW:
                 if self.tracker is not None and self.last_carrot is not None:
                     self.hold_m = self.last_carrot.carrot_m
-                self.tracker, self.avoid_velocity = None, None
+                self.tracker, self.avoid_velocity, self.tasks.loop = None, None, None
+                if effect is Effect.START_FOLLOW and self.mission.task_id:
+                    self.tasks.target.start(self.mission.task_id)
+                    self.airborne = True  # a follower on the ground takes off (quad_tasks.py)
+                elif effect is Effect.DROP_TASK:
+                    self.tasks.target.stop()
 
     def _follow(self, path: WorldPath3D) -> None:
         event = Event.PATH_OK if path.status is PlanStatus.OK else Event.PATH_BLOCKED
@@ -500,7 +550,8 @@ class QuadAgentNode:
 
     # -- reports ---------------------------------------------------------------------------
     def _flying(self) -> Flying:
-        going = self.mission.mode is Mode.GOING and self.tracker is not None
+        flying = self.mission.mode in (Mode.GOING, Mode.PATROLLING)
+        going = flying and self.tracker is not None
         return Flying(
             position_m=self._position(),
             estimate=self.estimate,

@@ -271,12 +271,12 @@ class FollowPolicy:
 def follow_policy(
     scenario: Scenario, reaction: str, grid: OccupancyGrid | None
 ) -> FollowPolicy | None:
-    """The policy of a scenario: its [follow] section, its ground robots as followers (None
-    without a map: the path metric needs one)."""
+    """The policy of a scenario: its [follow] section, every vehicle a follower (ground robots
+    trail on the ground, quadrotors from above: agent/quad_tasks.py); None without a map
+    (the path metric needs one)."""
     if grid is None:
         return None
-    ground = [v.id for v in scenario.vehicles if v.kind == "ground"]
-    return FollowPolicy(reaction, scenario.follow, grid, ground)
+    return FollowPolicy(reaction, scenario.follow, grid, [v.id for v in scenario.vehicles])
 
 
 def _xy(record: VehicleRecord) -> tuple[float, float]:

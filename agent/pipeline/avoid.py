@@ -108,25 +108,26 @@ def brake_speed_mps(
     return allowed
 
 
-def neighbour_from(intent: Intent, horizon_s: float) -> Neighbour:
-    """A neighbour for the avoider, from its Intent (ground vehicles: the x-y plane).
+def neighbour_from(intent: Intent, horizon_s: float, dims: int = 2) -> Neighbour:
+    """A neighbour for the avoider, from its Intent: in the x-y plane (dims 2, ground
+    vehicles) or in 3D (dims 3, the quadrotor's avoider; ground robots at z = 0).
 
     A neighbour that will stop at its goal within horizon_s is given the mean velocity that
     brings it there at the horizon's end, not its velocity extrapolated past its goal: two
     vehicles stopping on neighbouring points (rendezvous slots) are not in conflict.
     """
-    velocity = np.array(intent.velocity_mps[:2])
-    speed = float(np.hypot(*velocity))
+    velocity = np.array(intent.velocity_mps[:dims], dtype=float)
+    speed = float(np.linalg.norm(velocity))
     if speed > 1e-6 and horizon_s > 0:
         velocity *= min(1.0, intent.remaining_m / (speed * horizon_s))
     return Neighbour(
         vehicle_id=intent.vehicle_id,
-        position_m=np.array(intent.position_m[:2]),
+        position_m=np.array(intent.position_m[:dims], dtype=float),
         velocity_mps=velocity,
         stamp_s=intent.header.stamp_ns / NS,
         priority=intent.priority,
         body_radius_m=intent.body_radius_m,
-        carrot_m=np.array(intent.carrot_m[:2]),
+        carrot_m=np.array(intent.carrot_m[:dims], dtype=float),
         stuck=intent.stuck,
         parked=intent.parked,
     )

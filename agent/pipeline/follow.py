@@ -117,20 +117,12 @@ class TargetEstimate:
     age_s: float
 
 
-class Following:
-    """The stage's state: the target followed (None: none), its filter, the parameters."""
+class TargetEstimator:
+    """The followed target's filter (None: no target): its fixes in, its estimate out. The
+    ground robot's Following and the quadrotor's follower (agent/quad_tasks.py) share it."""
 
-    def __init__(
-        self,
-        spec: FollowSpec,
-        world: MapSpec,
-        axle_length_m: float,
-        max_wheel_mps: float,
-    ) -> None:
+    def __init__(self, spec: FollowSpec) -> None:
         self.spec = spec
-        self.params, self.field = follow_params(spec)
-        self.boxes = field_boxes(world)
-        self.axle_length_m, self.max_wheel_mps = axle_length_m, max_wheel_mps
         self.target_id: str | None = None
         self.state: FilterState | None = None
         self.last_fix_s = -math.inf
@@ -184,10 +176,31 @@ class Following:
             s.stamp_s, float(x[0]), float(x[2]), float(x[1]), float(x[3]), now_s - self.last_fix_s
         )
 
+    def current(self, now_s: float) -> TargetEstimate | None:
+        """The estimate, unless there is none or its newest fix is older than coast_s."""
+        target = self.estimate(now_s)
+        return None if target is None or target.age_s > self.spec.coast_s else target
+
+
+class Following(TargetEstimator):
+    """The ground robot's stage: the target's filter, the trailing law's parameters."""
+
+    def __init__(
+        self,
+        spec: FollowSpec,
+        world: MapSpec,
+        axle_length_m: float,
+        max_wheel_mps: float,
+    ) -> None:
+        super().__init__(spec)
+        self.params, self.field = follow_params(spec)
+        self.boxes = field_boxes(world)
+        self.axle_length_m, self.max_wheel_mps = axle_length_m, max_wheel_mps
+
     def step(self, inp: FollowInput) -> GuidanceOutput | None:
         """The command toward the trailing point (None: stand still: no target, or lost)."""
-        target = self.estimate(inp.now_s)
-        if target is None or target.age_s > self.spec.coast_s:
+        target = self.current(inp.now_s)
+        if target is None:
             return None
         x, y, yaw = inp.pose
         dx, dy = target.x_m - x, target.y_m - y

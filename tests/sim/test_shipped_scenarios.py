@@ -17,8 +17,10 @@ from sim.batch import BatchRun
 # nodes, same seed) and judges on all of this and more: not made twice; surveillance runs
 # until its last free agent is spotted (about 60 s of sim time): judged the same way, on three
 # seeds, in tests/campaign/test_surveillance_scenario.py, and shortened in
-# tests/sim/test_surveillance_run.py
-MADE_ELSEWHERE = {"city3d", "surveillance"}
+# tests/sim/test_surveillance_run.py; surveillance3d, four quadrotors at 100 Hz for about a
+# minute of sim time, costs minutes of wall time: judged the same way in
+# tests/campaign/test_surveillance3d_scenario.py, shortened in tests/sim/test_quad_surveillance.py
+MADE_ELSEWHERE = {"city3d", "surveillance", "surveillance3d"}
 SCENARIOS = sorted(
     path
     for path in (Path(__file__).resolve().parents[2] / "sim" / "scenarios").glob("*.toml")
