@@ -40,13 +40,34 @@ unit: $(STAMP_DEV)
 
 # Three phases (tests/conftest.py): two workers for what is judged in sim time, two for the
 # tests that run against the wall clock, then the file that counts its own late ticks, alone
-# (SOLO_FILES). First the numba kernels, once (swarm warm: 40 s cold, 4 s warm; beside mypy),
-# or every process that needs one compiles it at the same time.
+# (SOLO_FILES); the last two name their files (tests/conftest.py's lists, checked by
+# tests/test_suite_phases.py), so that they do not collect the whole suite again. First the
+# numba kernels, once (swarm warm: 40 s cold, 4 s warm; beside mypy), or every process that
+# needs one compiles it at the same time.
+REALTIME := \
+	tests/agent/test_autopilot_agent.py \
+	tests/agent/test_autopilot_ground.py \
+	tests/agent/test_late_ticks.py \
+	tests/agent/test_mavlink_link.py \
+	tests/deploy/test_service_start.py \
+	tests/deploy/test_vehicle_router.py \
+	tests/integration/test_autopilot_link.py \
+	tests/integration/test_mavlink_up.py \
+	tests/integration/test_operator.py \
+	tests/integration/test_partition.py \
+	tests/integration/test_robustness.py \
+	tests/integration/test_security.py \
+	tests/integration/test_shutdown.py \
+	tests/integration/test_sitl.py \
+	tests/integration/test_stream_qos.py \
+	tests/integration/test_supervision.py \
+	tests/sim/test_autopilot.py \
+	tests/sim/test_autopilot_signing.py
 SOLO := tests/integration/test_realtime_health.py
 test: lint $(STAMP_DEV)
 	$(BIN)/swarm warm & warm=$$!; $(BIN)/mypy; typed=$$?; wait $$warm && [ $$typed = 0 ]
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not campaign and not realtime"
-	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "realtime and not solo and not campaign"
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "realtime and not solo and not campaign" $(REALTIME)
 	$(BIN)/python -m pytest -q -m "solo and not campaign" $(SOLO)
 
 # Repeated runs (N trials, N seeds, chaos, soak) that print their figures: tests/campaign/.

@@ -40,6 +40,7 @@ from messages.transport import (
     install_stop_signals,
     obtain_scenario,
     run_client,
+    settle_heap,
 )
 from messages.validate import check_scenario
 from messages.vehicle import Bid, Health, Intent, VehicleState
@@ -310,6 +311,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     node = sim_node
     link_watch, link_stopped = LinkWatch(node.config.link_timeout_s, time.monotonic()), False
     gate = StepGate()
+    settle_heap()
     last_loop = time.monotonic()
     try:
         while not shell.stop.is_set():

@@ -1,5 +1,11 @@
+import gc
 import sys
 
-from central.process import main
+# No cyclic collection while the modules load (numpy, scipy, numba, zenoh: millions of objects,
+# none of them garbage): run_client collects once, freezes them and turns it back on
+# (messages/transport.py settle_heap), before the process does anything else.
+gc.disable()
+
+from central.process import main  # noqa: E402 (after gc.disable)
 
 sys.exit(main())

@@ -42,6 +42,7 @@ from messages.transport import (
     install_stop_signals,
     obtain_scenario,
     run_client,
+    settle_heap,
 )
 from messages.validate import check_scenario
 from messages.vehicle import Bid, Health, VehicleState
@@ -172,6 +173,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
                 journal.save(node.snapshot())  # before anything is published: write-ahead
             return out
 
+    settle_heap()
     try:
         while not shell.stop.is_set():
             out: list[tuple[str, Any]] = []

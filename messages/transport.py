@@ -8,6 +8,7 @@ loop does the work.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import logging
 import os
@@ -355,6 +356,17 @@ def query_one(session: zenoh.Session, key: str, message_type: Any, timeout_s: fl
     return None
 
 
+def settle_heap() -> None:
+    """Call before a process's main loop: one full collection, then every object made so far
+    (the imported modules, numba's compiled kernels, scipy, the node) moved out of the cyclic
+    collector's reach (gc.freeze). Without it each full collection walks those millions of
+    objects again: py-spy on a lockstep agent found 65 % of its samples in gc_collect_main.
+    What the loop allocates is still collected as before."""
+    gc.collect()
+    gc.freeze()
+    gc.enable()  # the entry points (agent/__main__.py, ...) load their modules without it
+
+
 def setup_logging(level: str = "INFO") -> None:
     logging.basicConfig(
         level=getattr(logging, level.upper(), logging.INFO),
@@ -393,6 +405,7 @@ def run_client(
     A router that cannot be reached exits 3 and a bad scenario exits 2, each with one clear line
     on stderr; the session is closed however body ends.
     """
+    settle_heap()
     setup_logging(args.log_level)
     keys = Keys(args.fleet)
     try:

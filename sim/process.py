@@ -42,6 +42,7 @@ from messages.transport import (
     install_stop_signals,
     obtain_scenario,
     run_client,
+    settle_heap,
     wait_for_stop,
 )
 from messages.validate import check_scenario
@@ -207,6 +208,7 @@ def _run(
     sync = CentralSync()
     timing = TickTiming(node.vehicle_ids)
     report_every = max(1, round(1.0 / node.config.dt_s))  # timing in the Truth once a sim s
+    settle_heap()
     while not shell.stop.is_set() and node.time_s <= time_limit_s:
         node.timing = timing.report() if node.tick % report_every == 0 else ()
         outputs = node.outputs()

@@ -30,10 +30,13 @@ def test_realtime_files_are_marked(request: pytest.FixtureRequest) -> None:
 
 
 def test_the_solo_files_are_realtime_and_the_makefile_runs_them_alone() -> None:
-    """The Makefile's last phase names exactly the solo files (it runs them by path, without
-    collecting the whole suite again)."""
+    """The Makefile's last two phases name exactly the real-time and the solo files (they run
+    them by path, without collecting the whole suite again)."""
     assert SOLO_FILES <= REALTIME_FILES
-    makefile = (TESTS.parent / "Makefile").read_text()
-    (line,) = [x for x in makefile.splitlines() if x.startswith("SOLO :=")]
-    named = {p.removeprefix("tests/") for p in line.split(":=", 1)[1].split()}
-    assert named == set(SOLO_FILES)
+    makefile = (TESTS.parent / "Makefile").read_text().replace("\\\n", " ")
+    named = {}
+    for name in ("SOLO", "REALTIME"):
+        (line,) = [x for x in makefile.splitlines() if x.startswith(f"{name} :=")]
+        named[name] = {p.removeprefix("tests/") for p in line.split(":=", 1)[1].split()}
+    assert named["SOLO"] == set(SOLO_FILES)
+    assert named["REALTIME"] == set(REALTIME_FILES - SOLO_FILES)
