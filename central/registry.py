@@ -144,7 +144,9 @@ def build_status(
                 y_m=state.y_m if state else math.nan,
                 yaw_rad=state.yaw_rad if state else math.nan,
                 mode=state.mode if state else Mode.IDLE,
-                task_id=record.plan[0] if record.plan else "",
+                # a follower or a patrolling unit has no plan of targets: its own task (the
+                # free agent it follows) as it reports it
+                task_id=record.plan[0] if record.plan else (state.task_id if state else ""),
                 health=record.health,
                 last_seen_ns=state.header.stamp_ns if state else 0,
                 operator=withheld.get(record.vehicle_id, ""),

@@ -58,6 +58,19 @@ SUMMARY_GRACE_STOPPED_S = 3.0
 MAVLINK_BASE_PORT = 14540
 
 
+# A lockstep run goes as fast as its processes can: faster than real time for a few ground
+# robots, slower for quadrotors at 100 Hz (four of them over the 3D city: 0.46 x real time on
+# this 2-core machine). The default wall limit only guards against a hung run, so in lockstep
+# it allows this many wall seconds per sim second.
+LOCKSTEP_WALL_PER_SIM = 4.0
+
+
+def default_wall_limit_s(scenario: Scenario, lockstep: bool) -> float:
+    """The wall time after which `swarm up` gives up, when --wall-timeout-s is not given."""
+    per_sim = LOCKSTEP_WALL_PER_SIM if lockstep else 1.0
+    return per_sim * scenario.success.time_limit_s + 60.0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="swarm up",
@@ -87,7 +100,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--wall-timeout-s",
         type=positive_float,
-        help="give up after this much wall time (default: from the time limit)",
+        help="give up after this much wall time (default: the time limit + 60 s in real time, "
+        f"{LOCKSTEP_WALL_PER_SIM:g} x it + 60 s in lockstep)",
     )
     parser.add_argument("--quiet", action="store_true", help="no live progress, summary only")
     parser.add_argument(
@@ -308,7 +322,7 @@ def _run(
                 ["--id", str(vehicle.id), "--scenario", scenario_file, *common, *link, *load]
                 + agent_config_flag,
             )
-        wall_limit = args.wall_timeout_s or scenario.success.time_limit_s + 60.0
+        wall_limit = args.wall_timeout_s or default_wall_limit_s(scenario, mode == ["--lockstep"])
         supervisor = Supervisor(fleet, reporter, monitor, port)
         outcome = _watch(shell, monitor, supervisor, stop, reporter, wall_limit, verdict_file)
         shell.close()

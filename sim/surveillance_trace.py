@@ -27,7 +27,8 @@ class SurveillanceTrace:
 
     def on_command(self, command: Patrol | Follow) -> None:
         zone = command if isinstance(command, Patrol) else command.keep_in
-        if zone is None:
+        if zone is None:  # a Follow of mode (a): the unit left the pool, and its zone went
+            self.zones.pop(command.vehicle_id, None)
             return
         self.zones[command.vehicle_id] = {
             "t_s": command.header.stamp_ns / NS,
