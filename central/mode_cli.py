@@ -32,7 +32,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="swarm mode",
         description="Switch central's coordination mode: closest (each target to the closest "
         "free unit), auction (one target per unit, every known target re-allocated when one "
-        "appears), routes (many targets per unit, the improved auction), auto (by the counts).",
+        "appears), routes (many targets per unit, the improved auction), auto (by the counts); "
+        "and, with --reaction, what it does when a free agent is confirmed. Repeats until "
+        "central's status confirms the switch.",
     )
     parser.add_argument(
         "mode",

@@ -31,7 +31,11 @@ errors and re-learns after each yaw (it is held in world axes), so its healthy e
 0.16 m/s^2 on the 3D city (measured): the bound is 0.3 m/s^2, and a smaller step is learned
 (the IMU-bias experiment) but not reported. The gyro bias (the Mahony filter's integral, body
 axes) moves only by its random walk (1e-4 rad/s/sqrt(s): 1e-3 over 100 s) once settled, so a
-shift of 0.01 rad/s after settle_s of flight is a step (the issue's 0.02 rad/s). The gyro's
+shift of 0.01 rad/s after settle_s of flight is a step (the issue's 0.02 rad/s). Except for
+a second or so: in the turns of a patrol loop (surveillance3d, seed 6) the integral of a
+healthy vehicle swung to 0.013 rad/s from its reference and back, above 0.01 for at most
+1.5 s each time (sampled every 0.5 s), while a step's learned bias stays. So imu_gyro_bias is
+confirmed after gyro_confirm_s = 3 s, twice that, not confirm_s. The gyro's
 white noise is 1.4e-3 rad/s per 250 Hz sample; 0.01 is 7 times that. The barometer reads
 the altitude plus a drift, a Gauss-Markov process of 0.5 m stationary std and T = 300 s
 correlation time: its offset at take-off is anything within about 1 m, so it is taken as the
@@ -69,6 +73,7 @@ class QuadDiagnosisParams:
     settle_s: float = 5.0
     accel_bias_max_mps2: float = 0.3
     gyro_shift_radps: float = 0.01
+    gyro_confirm_s: float = 3.0
     gyro_bias_max_radps: float = 0.05
     gyro_noise_max_radps: float = 0.01
     gyro_noise_window: int = 125
@@ -122,8 +127,9 @@ class QuadDiagnoser:
     def __init__(self, quad: QuadrotorSpec, params: QuadDiagnosisParams | None = None) -> None:
         self.quad, self.params = quad, params or QuadDiagnosisParams()
         p = self.params
-        dead = {f"rotor_dead_{i}": p.dead_confirm_s for i in range(1, 5)}
-        self.escalation = Escalation(p.confirm_s, p.clear_s, dead)
+        confirm = {f"rotor_dead_{i}": p.dead_confirm_s for i in range(1, 5)}
+        confirm["imu_gyro_bias"] = p.gyro_confirm_s
+        self.escalation = Escalation(p.confirm_s, p.clear_s, confirm)
         self.rotors = RotorEffectiveness(quad)
         self.eta = np.ones(4)
         self._airborne_since_s: float | None = None

@@ -58,10 +58,11 @@ CASES: dict[int, tuple[str, str, str, float]] = {
 # position filter (agent/estimation/quad_estimator.py tilt feedback: kp 1, ki 0.1, an
 # overdamped loop whose slow pole is 0.114 rad/s, tau 8.8 s): the learned bias moves by the
 # 0.01 rad/s shift bound (half the step) after ~0.69 tau = 6 s. Bound: 2 tau, plus the 0.75 s
-# the tilt takes to leave the 0.15 m/s^2 deadband, the 0.5 s confirm and the 1 s report.
+# the tilt takes to leave the 0.15 m/s^2 deadband, the 3 s confirm (agent/health/
+# quad_diagnosis.py gyro_confirm_s: longer than a healthy patrol's swings) and the 1 s report.
 GYRO_AT_S = 12.0
 GYRO_CASE = ('kind = "imu_gyro_bias"\nvector = [0.0, 0.02, 0.0]', "degraded", "imu_gyro_bias")
-GYRO_LATENCY_S = 2 * 8.8 + 0.75 + 0.5 + 1.0
+GYRO_LATENCY_S = 2 * 8.8 + 0.75 + 3.0 + 1.0  # its confirm is gyro_confirm_s, 3 s
 
 
 @pytest.fixture(scope="module")
