@@ -38,8 +38,8 @@ typecheck: $(STAMP_DEV)
 unit: $(STAMP_DEV)
 	$(BIN)/python -m pytest -q -m "not integration"
 
-# Three phases (tests/conftest.py): two workers for what is judged in sim time, two for the
-# tests that run against the wall clock, then the file that counts its own late ticks, alone
+# Three phases (tests/conftest.py): two workers for what is judged in sim time, then the tests
+# that run against the wall clock one at a time, then the file that counts its own late ticks
 # (SOLO_FILES); the last two name their files (tests/conftest.py's lists, checked by
 # tests/test_suite_phases.py), so that they do not collect the whole suite again. First the
 # numba kernels, once (swarm warm: 40 s cold, 4 s warm; beside mypy), or every process that
@@ -67,7 +67,7 @@ SOLO := tests/integration/test_realtime_health.py
 test: lint $(STAMP_DEV)
 	$(BIN)/swarm warm & warm=$$!; $(BIN)/mypy; typed=$$?; wait $$warm && [ $$typed = 0 ]
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not campaign and not realtime"
-	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "realtime and not solo and not campaign" $(REALTIME)
+	$(BIN)/python -m pytest -q -m "realtime and not solo and not campaign" $(REALTIME)
 	$(BIN)/python -m pytest -q -m "solo and not campaign" $(SOLO)
 
 # Repeated runs (N trials, N seeds, chaos, soak) that print their figures: tests/campaign/.

@@ -1,16 +1,15 @@
 """The suite's phases (`make test`): most tests run on two workers (pytest-xdist, one per
 core, a whole file to a worker); then the tests that run against the wall clock, marked
-`realtime` here by file (real-time swarms and MAVLink links), also on two workers; then the
-one file that judges late ticks across processes, marked `solo`, alone.
+`realtime` here by file (real-time swarms and MAVLink links), alone, one at a time, whose
+deadlines another worker's load would make them miss; last the one file that judges late
+ticks across processes under deliberate load, marked `solo`.
 
-Why real-time tests may share the machine two at a time: they spend most of their wall time
-waiting on the clock (measured: 0.9 of a core on average over the phase, 324 CPU-s in 358 s
-serially), and their bounds are in simulated time or wide against a tick; two of them side by
-side use the 2 cores without starving either. The solo file, test_realtime_health.py, loads
-its agents on purpose and counts their late ticks: another test's load would be counted as
-theirs. Lockstep and batch runs are judged in sim time and do not care, nor do the autopilot
-emulator's own tests that step it by hand (sim/test_autopilot_flight.py) or read the
-launcher's flags (sim/test_launcher_mavlink.py)."""
+Two at a time the real-time tests took 173-219 s instead of about 350 s (they wait on the clock
+most of the time: 0.9 of a core on average), but one run in five failed: a six-quadrotor
+MAVLink swarm in real time beside the TLS router test (963 late ticks, no target reached) and
+that router test's tokens late. So they stay one at a time. Lockstep and batch runs are judged
+in sim time and do not care, nor do the autopilot emulator's own tests that step it by hand
+(sim/test_autopilot_flight.py) or read the launcher's flags (sim/test_launcher_mavlink.py)."""
 
 from __future__ import annotations
 
