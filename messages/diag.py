@@ -14,6 +14,8 @@ class Diagnostics(msgspec.Struct, frozen=True, kw_only=True):
     rejected: key expression -> samples dropped (undecodable, wrong type, wrong schema version,
         or refused by messages/admission.py or the node: a value out of bounds, a replay...).
     rejected_reasons: key expression -> reason (messages/admission.py Reason) -> samples.
+    published: key expression -> samples this process put (what a recorder of the whole bus
+        must hold: tests/integration/test_record.py counts an MCAP against it).
     """
 
     header: Header
@@ -23,3 +25,4 @@ class Diagnostics(msgspec.Struct, frozen=True, kw_only=True):
     received: dict[str, int]
     rejected: dict[str, int]
     rejected_reasons: dict[str, dict[str, int]] = {}
+    published: dict[str, int] = {}

@@ -166,6 +166,7 @@ class Shell:
         self.inbox: queue.Queue[Inbound] = queue.Queue(maxsize=inbox_size)
         self.stop = threading.Event()
         self.overflows = 0
+        self.published: dict[str, int] = {}  # key -> samples put (Diagnostics.published)
         self._publishers: dict[str, tuple[zenoh.Publisher, tuple[type, ...]]] = {}
         # streams block until the run is known to be real time (messages/topics.py Qos.stream)
         self.lockstep = True
@@ -227,6 +228,7 @@ class Shell:
             raise TopicError(f"{type(message).__name__} published on {key}: the table says "
                              f"{' | '.join(t.__name__ for t in types)}")
         publisher.put(encode(message))
+        self.published[key] = self.published.get(key, 0) + 1
 
     # -- incoming -----------------------------------------------------------------------------
     def subscribe(self, key: str, message_type: Any = None) -> None:
@@ -307,6 +309,7 @@ class Shell:
             received=received,
             rejected=rejected,
             rejected_reasons=self.rejections.by_reason(),
+            published=dict(self.published),
         )
 
     def _reply_diagnostics(self, query: zenoh.Query) -> None:

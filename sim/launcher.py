@@ -44,6 +44,7 @@ from sim.children import Fleet, Supervisor, wait_for_port
 from sim.config import sim_config
 from sim.monitor import RunMonitor
 from sim.process import add_time_args
+from sim.recording import RECORDER_READY_S, add_record_args, recorder_args, wait_for_token, wanted
 from sim.report import Reporter
 from sim.verdict import read_verdict
 
@@ -126,6 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"with --mavlink: the offboard ports are P + i (default {MAVLINK_BASE_PORT}, "
         "PX4 SITL's)",
     )
+    add_record_args(parser)
     secure = parser.add_argument_group("security")
     secure.add_argument(
         "--secure",
@@ -301,6 +303,10 @@ def _run(
         shell.subscribe(keys.path_all, PathPlan)
         shell.subscribe(keys.health_all, Health)
         shell.subscribe(keys.command_all, Command)
+        if wanted(args) and not _start_recorder(args, fleet, session, keys, run_dir, common,
+                                               configs):
+            reporter.fail(f"the recorder did not start; see {run_dir}/record.log")
+            return 1
         mode = ["--lockstep"] if args.lockstep and not args.mavlink else ["--realtime"]
         seed = [] if args.seed is None else ["--seed", str(args.seed)]
         sim_mavlink, agent_links = mavlink_args(args, scenario)
@@ -393,6 +399,24 @@ def _watch(
             ended = supervisor.check()
             if ended:
                 return ended
+
+
+def _start_recorder(
+    args: argparse.Namespace,
+    fleet: Fleet,
+    session: Any,
+    keys: Keys,
+    run_dir: Path,
+    common: list[str],
+    configs: dict[str, Path],
+) -> bool:
+    """Start `swarm record` and wait for its token (its subscribers are declared by then)."""
+    scenario = ["--scenario", str(run_dir / "scenario.toml")]
+    extra = recorder_args(args, run_dir) + scenario + common + config_flag(configs, "operator")
+    child = fleet.start("record", "central.record", extra)
+    ready = wait_for_token(session, keys.alive("operator", f"record{child.process.pid}"),
+                           RECORDER_READY_S)
+    return ready and child.process.poll() is None
 
 
 def _kill_fault(message: InjectFault, now_s: float) -> list[FaultSpec]:

@@ -184,6 +184,40 @@ def _plot_altitudes(axes: Any, flying: list[tuple[str, Any]], heights: list[Any]
     axes.legend(fontsize=8)
 
 
+# what `swarm up`'s monitor is fed (sim/launcher.py), by topic row: the same trace from a record
+MONITORED = (
+    "sim/truth",
+    "vehicle/{vid}/state",
+    "vehicle/{vid}/path",
+    "vehicle/{vid}/health",
+    "vehicle/{vid}/command",
+    "central/assignment",
+)
+
+
+def trace_of_recording(path: Path) -> dict[str, Any]:
+    """The trace of a recorded run (an MCAP file of `swarm record`): its messages fed, in the
+    order recorded, to the monitor that `swarm up` feeds live (sim/monitor.py)."""
+    from messages.record_file import Recording
+    from messages.scenario import load_scenario_text
+    from sim.monitor import RunMonitor
+
+    recording = Recording(path)
+    monitor = RunMonitor(load_scenario_text(recording.scenario_text, f"{path} (sim/scenario)"))
+    for item in recording.messages():
+        if item.topic.template in MONITORED:
+            monitor.feed(item.message)
+    return monitor.trace()
+
+
+def read_trace(run: Path) -> dict[str, Any]:
+    """A run folder's trace.json, or the trace of an MCAP recording."""
+    if run.suffix == ".mcap":
+        return trace_of_recording(run)
+    trace: dict[str, Any] = json.loads((run / "trace.json").read_text())
+    return trace
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="swarm plot",
@@ -196,16 +230,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         type=Path,
         nargs="?",
         default=Path("runs") / "latest",
-        help="a run folder (default runs/latest)",
+        help="a run folder, or an MCAP recording of one (swarm record; default runs/latest)",
     )
     parser.add_argument("--out", type=Path, help="PNG file (default RUN/plot.png)")
     args = parser.parse_args(argv)
+    from messages.record_file import RecordError
+    from messages.scenario import ScenarioError
+
     try:
-        trace = json.loads((args.run / "trace.json").read_text())
-    except (OSError, ValueError) as err:
-        print(f"swarm plot: cannot read {args.run}/trace.json: {err}", file=sys.stderr)
+        trace = read_trace(args.run)
+    except (OSError, ValueError, RecordError, ScenarioError) as err:
+        what = args.run if args.run.suffix == ".mcap" else args.run / "trace.json"
+        print(f"swarm plot: cannot read {what}: {err}", file=sys.stderr)
         return 2
-    out = args.out or args.run / "plot.png"
+    default_out = args.run.with_suffix(".png") if args.run.suffix == ".mcap" else None
+    out = args.out or default_out or args.run / "plot.png"
     worst = plot_trace(trace, out)
     for vid, value in sorted(worst.items()):
         print(f"vehicle {vid}: max deviation from its plan {value * 100:.1f} cm")

@@ -51,6 +51,8 @@ class SupervisionPolicy:
         role = role_of(name)
         if role == "agent":
             return Decision(Action.CARRY_ON, f"{name} {how}: its vehicle is lost, not restarted")
+        if role == "record":
+            return Decision(Action.CARRY_ON, f"the recorder {how}: the recording ends there")
         if role == "sim":
             return Decision(
                 Action.END,
