@@ -25,11 +25,11 @@ from agent.deploy_config import (
     signing_config,
 )
 from agent.health.link_watch import LinkWatch
-from agent.lazy_imports import defer_filterpy_stats
 from agent.links.sim_link import SimLink
 from messages.central import BidRequest
 from messages.command import Command
 from messages.keys import Keys
+from messages.lazy_imports import defer_filterpy_stats
 from messages.sim import Actuation, CameraFrame, Sensors
 from messages.transport import (
     DEFAULT_ENDPOINT,

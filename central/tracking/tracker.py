@@ -44,7 +44,7 @@ from typing import Protocol
 import numpy as np
 from filterpy.kalman import KalmanFilter
 from scipy.optimize import linear_sum_assignment
-from scipy.stats import chi2
+from scipy.special import chdtri  # chi2.ppf(q, k) = chdtri(k, 1 - q), without scipy.stats
 
 from agent.estimation import cv_filter
 from agent.estimation.cv_filter import FilterState
@@ -208,8 +208,8 @@ class MultiTargetTracker:
 
     def __init__(self, params: TrackerParams | None = None) -> None:
         self.params = params or TrackerParams()
-        self._gate = float(chi2.ppf(self.params.gate_probability, df=2))
-        self._birth_gate = float(chi2.ppf(self.params.birth_gate_probability, df=2))
+        self._gate = float(chdtri(2, 1.0 - self.params.gate_probability))
+        self._birth_gate = float(chdtri(2, 1.0 - self.params.birth_gate_probability))
         self._tracks: dict[int, _Track] = {}
         self._ids = itertools.count(1)
         self.dropped_late = 0

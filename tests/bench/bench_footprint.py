@@ -36,12 +36,12 @@ GOAL_RSS_MB = 150.0
 GOAL_READY_S = 2.0
 
 # argv: scenario, "defer" or "plain" (whether the agent process's deferral of filterpy.stats,
-# agent.lazy_imports, is applied: the before/after of this issue in one run)
+# messages.lazy_imports, is applied: the before/after of this issue in one run)
 CHILD = r"""
 import json, sys, time
 t0 = time.perf_counter()
 if sys.argv[2] == "defer":
-    from agent.lazy_imports import defer_filterpy_stats
+    from messages.lazy_imports import defer_filterpy_stats
     defer_filterpy_stats()
 import agent.node
 from agent.config import agent_config
@@ -74,7 +74,7 @@ TRACE = r"""
 import sys, tracemalloc
 tracemalloc.start()
 if sys.argv[2] == "defer":
-    from agent.lazy_imports import defer_filterpy_stats
+    from messages.lazy_imports import defer_filterpy_stats
     defer_filterpy_stats()
 import agent.node
 from agent.config import agent_config

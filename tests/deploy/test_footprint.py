@@ -1,4 +1,4 @@
-"""The agent process defers scipy.stats (agent.lazy_imports): it is not imported by the agent's
+"""The agent process defers scipy.stats (messages.lazy_imports): it is not imported by the agent's
 start-up, and filterpy's statistics still give scipy's answers when they are used.
 
 Each case runs in a fresh interpreter (the deferral only applies before filterpy is imported).
@@ -18,7 +18,7 @@ SCENARIO = ROOT / "sim" / "scenarios" / "city_blocks.toml"
 
 START_UP = f"""
 import sys
-from agent.lazy_imports import defer_filterpy_stats
+from messages.lazy_imports import defer_filterpy_stats
 assert defer_filterpy_stats()
 from agent.config import agent_config
 from agent.node import AgentNode
@@ -34,7 +34,7 @@ FILTER = """
 import json, sys
 import numpy as np
 if sys.argv[1] == "defer":
-    from agent.lazy_imports import defer_filterpy_stats
+    from messages.lazy_imports import defer_filterpy_stats
     assert defer_filterpy_stats()
 from filterpy.kalman import ExtendedKalmanFilter
 f = ExtendedKalmanFilter(dim_x=2, dim_z=1)

@@ -1,4 +1,5 @@
-"""Start-up footprint of the agent process: filterpy's statistics loaded only when used.
+"""Start-up footprint of the agent and central processes: filterpy's statistics loaded only
+when used.
 
 `import filterpy.kalman` imports `filterpy.stats`, which imports `scipy.stats` at its top
 (about 40 MB of RSS and 0.6-0.8 s of start-up on a companion computer: tests/bench/
@@ -7,8 +8,9 @@ filter's `likelihood`/`log_likelihood` is read -- which zenswarm never does (it 
 own NIS). defer_filterpy_stats() registers a stand-in `filterpy.stats` package before filterpy
 is imported: its `logpdf` imports the real module on first call, and any other name is looked
 up in the real module on first access (PEP 562 module `__getattr__`), so behaviour is the same,
-only later. Called by the agent process alone, before it imports the node; tests and other
-processes import filterpy as usual.
+only later. Called by the agent process before it imports the node, and by central's entry
+point (`python -m central`, what `swarm up` starts) before it imports its modules: its tracker
+is a filterpy filter too. Tests and other processes import filterpy as usual.
 """
 
 from __future__ import annotations
