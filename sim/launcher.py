@@ -44,7 +44,14 @@ from sim.children import Fleet, Supervisor, wait_for_port
 from sim.config import sim_config
 from sim.monitor import RunMonitor
 from sim.process import add_time_args
-from sim.recording import RECORDER_READY_S, add_record_args, recorder_args, wait_for_token, wanted
+from sim.recording import (
+    RECORDER_READY_S,
+    add_record_args,
+    recorder_args,
+    recorder_lines,
+    wait_for_token,
+    wanted,
+)
 from sim.report import Reporter
 from sim.verdict import read_verdict
 
@@ -307,6 +314,8 @@ def _run(
                                                configs):
             reporter.fail(f"the recorder did not start; see {run_dir}/record.log")
             return 1
+        for line in recorder_lines(args, run_dir):
+            reporter.console.print(f"  {line}")
         mode = ["--lockstep"] if args.lockstep and not args.mavlink else ["--realtime"]
         seed = [] if args.seed is None else ["--seed", str(args.seed)]
         sim_mavlink, agent_links = mavlink_args(args, scenario)

@@ -52,6 +52,17 @@ def recorder_args(args: argparse.Namespace, run_dir: Path) -> list[str]:
     return out
 
 
+def recorder_lines(args: argparse.Namespace, run_dir: Path) -> list[str]:
+    """What `swarm up` tells the user of its recorder."""
+    lines = []
+    if args.record is not None:
+        path = Path(args.record)
+        lines.append(f"recording into {path if path.is_absolute() else run_dir / path}")
+    if args.foxglove is not None:
+        lines.append(f"Foxglove: open a connection to ws://127.0.0.1:{args.foxglove}")
+    return lines
+
+
 def wait_for_token(session: zenoh.Session, key: str, timeout_s: float) -> bool:
     """True once the liveliness token `key` is declared (within timeout_s)."""
     deadline = time.monotonic() + timeout_s
