@@ -18,8 +18,9 @@ from agent.planning.grid import GridSpec
 from messages.admission import CommandGate, Refusal, off_map, stamp_problem
 from messages.central import BidRequest
 from messages.codec import Rejections
-from messages.command import Follow, FollowRoute, GoTo, Hold, Land, Patrol, Release
+from messages.command import Drive, Follow, FollowRoute, GoTo, Hold, Land, Patrol, Release
 from messages.keys import Keys
+from messages.operator import ManualControl
 from messages.scenario import MapSpec
 from messages.sim import CameraFrame, Sensors
 from messages.vehicle import Intent
@@ -67,11 +68,13 @@ class AgentInbound:
                     if found:
                         return "off_map", found
                 return self._stamp(message.header.stamp_ns, clock_ns)
-            case GoTo() | FollowRoute() | Hold() | Land() | Release() | Follow() | Patrol():
+            case (
+                GoTo() | FollowRoute() | Hold() | Land() | Release() | Follow() | Patrol() | Drive()
+            ):
                 if message.vehicle_id != self.vehicle_id:
                     return None  # the node ignores it (the transport refuses it on our key)
                 return self._command(message, clock_ns, last_command_id)
-            case Intent():
+            case Intent() | ManualControl():
                 return self._stamp(message.header.stamp_ns, clock_ns)
             case CameraFrame():
                 for fix in message.fixes:
@@ -84,7 +87,7 @@ class AgentInbound:
 
     def _command(
         self,
-        command: GoTo | FollowRoute | Hold | Land | Release | Follow | Patrol,
+        command: GoTo | FollowRoute | Hold | Land | Release | Follow | Patrol | Drive,
         clock_ns: int | None,
         last_command_id: int,
     ) -> Refusal | None:
@@ -125,4 +128,6 @@ class AgentInbound:
                 return self.keys.intent(message.vehicle_id)
             case CameraFrame():
                 return self.keys.camera
+            case ManualControl():
+                return self.keys.manual(message.vehicle_id)
         return self.keys.command(self.vehicle_id)

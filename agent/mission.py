@@ -13,7 +13,17 @@ import enum
 from dataclasses import dataclass, field
 
 from agent.pipeline import NS
-from messages.command import Follow, FollowRoute, GoTo, Hold, Land, Patrol, Release, RouteStop
+from messages.command import (
+    Drive,
+    Follow,
+    FollowRoute,
+    GoTo,
+    Hold,
+    Land,
+    Patrol,
+    Release,
+    RouteStop,
+)
 from messages.vehicle import Mode
 
 
@@ -33,6 +43,7 @@ class Event(enum.Enum):
     CRITICAL_FAULT = "critical_fault"  # self-diagnosis found a critical fault
     FOLLOW = "follow"  # command Follow: trail a moving target (issue 12)
     PATROL = "patrol"  # command Patrol: the task goes, the zone's loop begins (agent/patrol.py)
+    DRIVE = "drive"  # command Drive: the task goes, the operator drives (pipeline/manual.py)
 
 
 class Effect(enum.Enum):
@@ -45,6 +56,7 @@ class Effect(enum.Enum):
     DROP_TASK = "drop_task"  # as STOP, and forget the route and the task
     START_FOLLOW = "start_follow"  # as STOP, then trail the task's target (pipeline/follow.py)
     PATROL = "patrol"  # forget the route and the task, follow the zone's loop
+    DRIVE = "drive"  # as DROP_TASK, then drive the operator's setpoints (pipeline/manual.py)
 
 
 @dataclass(frozen=True)
@@ -73,6 +85,7 @@ _ROWS: tuple[tuple[tuple[Mode, ...], Event, Mode | None, Effect], ...] = (
     (NOT_LANDED,  Event.CRITICAL_FAULT,            Mode.LANDED,  Effect.DROP_TASK),
     (ANY,         Event.FOLLOW,                    Mode.FOLLOWING, Effect.START_FOLLOW),
     (ANY,         Event.PATROL,                    Mode.PATROLLING, Effect.PATROL),
+    (NOT_LANDED,  Event.DRIVE,                     Mode.DRIVEN,  Effect.DRIVE),
 )
 # fmt: on
 TRANSITIONS: dict[tuple[Mode, Event], Transition] = {
@@ -81,14 +94,15 @@ TRANSITIONS: dict[tuple[Mode, Event], Transition] = {
     for mode in modes
 }
 
-Command = GoTo | Hold | Land | FollowRoute | Release | Follow | Patrol
+Command = GoTo | Hold | Land | FollowRoute | Release | Follow | Patrol | Drive
 
 
 @dataclass
 class Mission:
     """The mission's state. route: the stops still to visit, the current one first; visited:
     the target ids reached, in order; arrive_at_s: the rendezvous time of the current task
-    (sim s, None: as soon as possible); last_command_id: the newest command taken."""
+    (sim s, None: as soon as possible); last_command_id: the newest command taken;
+    manual_hold: driven, and the dead-man holds it (no setpoint for its deadman_s)."""
 
     mode: Mode = Mode.IDLE
     task_id: str = ""
@@ -97,6 +111,7 @@ class Mission:
     visited: list[str] = field(default_factory=list)
     arrive_at_s: float | None = None
     last_command_id: int = -1
+    manual_hold: bool = False
 
     def on(self, event: Event) -> Effect:
         """Take the table's transition for (mode, event); the effect is the node's to do."""
@@ -105,7 +120,7 @@ class Mission:
             return Effect.NONE
         if transition.next_mode is not None:
             self.mode = transition.next_mode
-        if transition.effect in (Effect.DROP_TASK, Effect.PATROL):
+        if transition.effect in (Effect.DROP_TASK, Effect.PATROL, Effect.DRIVE):
             self.route, self.task_id, self.goal_xy = [], "", None
         elif transition.effect is Effect.START_LEG:
             stop = self.route[0]
@@ -146,6 +161,9 @@ class Mission:
             case Patrol():
                 self.arrive_at_s = None
                 return self.on(Event.PATROL)
+            case Drive():
+                self.arrive_at_s = None
+                return self.on(Event.DRIVE)
 
     def arrived(self, central_lost: bool) -> Effect:
         """The current stop is reached: note it, then go on to the next one, or stay there;

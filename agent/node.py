@@ -18,6 +18,7 @@ import numpy as np
 from agent.avoidance import Drca, Neighbour, NoAvoidance
 from agent.bidding import Bidder
 from agent.config import AgentConfig
+from agent.guidance.pure_pursuit import GuidanceOutput
 from agent.guidance.shield import WallShield
 from agent.health.deadlines import OVERLOADED, DeadlineMonitor
 from agent.inbound import AgentInbound
@@ -30,14 +31,16 @@ from agent.pipeline.control import Control, ControlInput
 from agent.pipeline.diagnose import DiagnoseInput, SelfDiagnosis
 from agent.pipeline.estimate import Estimate, EstimateInput, Estimation, ekf_params, own_fixes
 from agent.pipeline.follow import Following, FollowInput
+from agent.pipeline.manual import ManualDrive, ManualLimits
 from agent.pipeline.plan import MapAndPlan, MapInput
 from agent.pipeline.track import Tracking, TrackInput
 from agent.planning.astar import PlanStatus, WorldPath
 from agent.reports import Before, Outbox
 from agent.sightings import forward_sightings
 from messages.central import BidRequest
-from messages.command import Follow, FollowRoute, GoTo, Hold, Land, Patrol, Release
+from messages.command import Drive, Follow, FollowRoute, GoTo, Hold, Land, Patrol, Release
 from messages.keys import Keys
+from messages.operator import ManualControl
 from messages.scenario import Scenario, find_vehicle
 from messages.sim import Actuation, CameraFrame, Sensors
 from messages.vehicle import Bid, Intent, Mode
@@ -82,6 +85,8 @@ class AgentNode:
             scenario.follow, scenario.map, vp.axle_length_m, max_wheel_mps
         )
         self.control = Control(config.wheel_pi, vp.max_wheel_speed_radps, vp.axle_length_m)
+        pursuit = config.pursuit  # by hand (mode "driven"): no faster than it cruises
+        self.manual = ManualDrive(ManualLimits(max_wheel_mps, pursuit.max_turn_rate_radps))
         self.shield = WallShield(scenario.map, vp.body_radius_m)
         self.diagnosis = SelfDiagnosis(config.diagnosis)
         self.deadlines = DeadlineMonitor()  # the shell tells it when readings come and go
@@ -132,10 +137,13 @@ class AgentNode:
                 case CameraFrame():
                     self.estimation.add_fixes(own_fixes(message, self.vehicle_id))
                     self.following.add_frame(message)
-                case GoTo() | Hold() | Land() | FollowRoute() | Release() | Follow() | Patrol() if (
-                    message.vehicle_id == self.vehicle_id
-                ):
+                case (
+                    GoTo() | Hold() | Land() | FollowRoute() | Release() | Follow() | Patrol()
+                    | Drive()
+                ) if message.vehicle_id == self.vehicle_id:
                     self._command(message)
+                case ManualControl() if message.vehicle_id == self.vehicle_id:
+                    self.manual.receive(message)
                 case BidRequest():
                     out.append(self._bid(message))
         estimates = [self._estimate_and_map(reading) for reading in sensors]
@@ -182,16 +190,18 @@ class AgentNode:
         if self.mission.mode == Mode.FOLLOWING:  # the trailing law stands for the carrot
             others = tuple((float(n.position_m[0]), float(n.position_m[1])) for n in neighbours)
             command = self.following.step(FollowInput(estimate.pose, now_s, others))
+        driven = self.mission.mode is Mode.DRIVEN
         avoided = self.avoidance.step(
             AvoidInput(
                 pose=estimate.pose,
                 velocity_xy_mps=estimate.velocity_xy_mps,
-                command=command,
+                command=None if driven else command,
                 neighbours=neighbours,
                 now_s=now_s,
             )
         )
-        command = avoided.command
+        # by hand, the operator's setpoint stands for DRCA's (the wall shield still holds)
+        command = self._manual(now_s, estimate.pose) if driven else avoided.command
         if command is not None:  # never toward a wall it is close to (agent/guidance/shield.py)
             speed = self.shield.speed_mps(
                 estimate.pose, command.speed_mps, reading.range_hits_xy, command.turn_rate_radps
@@ -227,6 +237,15 @@ class AgentNode:
             self._carry_out(self.mission.on(Event.CRITICAL_FAULT))
         stamp_ns, duties = reading.header.stamp_ns, (control.duty_left, control.duty_right)
         return self.outbox.actuation(stamp_ns, reading.tick, *duties)
+
+    def _manual(self, now_s: float, pose: tuple[float, float, float]) -> GuidanceOutput | None:
+        """The operator's setpoint as a body command (None: the dead-man holds it)."""
+        setpoint = self.manual.step(now_s)
+        self.mission.manual_hold = setpoint.held
+        if setpoint.held:
+            return None
+        here = (pose[0], pose[1])
+        return GuidanceOutput(setpoint.forward_mps, setpoint.yaw_rate_radps, here, 0.0, 0.0, False)
 
     def _neighbours(self, now_s: float) -> tuple[Neighbour, ...]:
         """The other vehicles within range that this vehicle has heard of, for avoidance."""
@@ -284,13 +303,15 @@ class AgentNode:
                     path.points_xy, self.planning.is_clear, now_s, self.mission.arrive_at_s
                 )
                 self.outbox.new_path = True
-            case Effect.STOP | Effect.DROP_TASK | Effect.START_FOLLOW:
+            case Effect.STOP | Effect.DROP_TASK | Effect.START_FOLLOW | Effect.DRIVE:
                 self.tracking.stop()
                 self.planning.replanner = None
                 if effect is Effect.START_FOLLOW:
                     self.following.start(self.mission.task_id)
-                elif effect is Effect.DROP_TASK:
+                elif effect in (Effect.DROP_TASK, Effect.DRIVE):
                     self.following.stop()
+                if effect is Effect.DRIVE:
+                    self.manual.start()
 
     def _start_patrol(self, command: Patrol) -> None:
         """Plan the zone's loop and join it; a zone with no loop leaves the unit idle."""

@@ -30,6 +30,7 @@ from agent.links.sim_link import SimLink
 from messages.central import BidRequest
 from messages.command import Command
 from messages.keys import Keys
+from messages.operator import ManualControl
 from messages.sim import Actuation, CameraFrame, Sensors
 from messages.transport import (
     DEFAULT_ENDPOINT,
@@ -297,6 +298,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     shell.subscribe(keys.command(args.vehicle_id), Command)
     shell.subscribe(keys.bid_request, BidRequest)
     shell.subscribe(keys.intent_all, Intent)  # every neighbour, for collision avoidance
+    shell.subscribe(keys.manual(args.vehicle_id), ManualControl)  # `swarm drive`
     central_changes: queue.SimpleQueue[bool] = queue.SimpleQueue()
     shell.watch_alive(keys.alive_all("central"), lambda _key, up: central_changes.put(up))
     node.warm_up()  # compile or load the planners before the sim counts on this agent

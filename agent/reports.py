@@ -208,6 +208,7 @@ def vehicle_state(
         last_command_id=mission.last_command_id,
         stuck=avoiding[0],
         avoiding=avoiding[1],
+        manual_hold=mission.manual_hold and mission.mode is Mode.DRIVEN,
     )
 
 

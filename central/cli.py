@@ -20,6 +20,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {  # name -> ("module[:function]", hel
     "land": ("central.order_cli:land", "land vehicles; their targets go to the others"),
     "resume": ("central.order_cli:resume", "let held vehicles go on with their task"),
     "release": ("central.order_cli:release", "give vehicles back to allocation, task dropped"),
+    "drive": ("central.drive_cli", "drive one vehicle by hand from the keyboard (dead-man)"),
     "plot": ("sim.plot", "draw a run: planned, true and estimated paths, deviation (PNG)"),
     "warm": ("sim.warm", "compile the planners and allocators now (numba), not at the first run"),
     "router": ("central.router", "run the embedded Zenoh router"),

@@ -16,6 +16,7 @@ from typing import Any
 from central.homing import Homing
 from central.registry import Board, VehicleRecord
 from messages.command import (
+    Drive,
     Follow,
     FollowRoute,
     GoTo,
@@ -31,7 +32,7 @@ from messages.keys import Keys
 
 _LOG = logging.getLogger("zenswarm.central")
 Out = list[tuple[str, Any]]
-Order = type[Hold] | type[Land] | type[Release]
+Order = type[Hold] | type[Land] | type[Release] | type[Drive]
 Stops = Land | Release  # commands after which a vehicle has none of its old plan to do
 
 
@@ -64,7 +65,7 @@ class Commands:
         self.next_command_id = max(self.next_command_id, command_id + 1)
 
     def order(self, now_s: float, record: VehicleRecord, kind: Order) -> Out:
-        """Command the vehicle Hold, Land or Release (resent until acknowledged)."""
+        """Command the vehicle Hold, Land, Release or Drive (resent until acknowledged)."""
         header = self.stamper.header(self.keys.command(record.vehicle_id), self.board.sim_ns)
         record.command = kind(
             header=header, vehicle_id=record.vehicle_id, command_id=self._new_id()

@@ -1,8 +1,10 @@
 """Central's operator desk: run-time targets (add, remove) and vehicle orders (hold, land,
-resume, release), each checked, applied once, logged with its sender and listed in status.
+resume, release, drive), each checked, applied once, logged with its sender and listed in
+status.
 
 The desk keeps what only the operator decides: which vehicles it withholds from allocation
-("hold": stopped, keeping its task; "land": landed, its targets given back to the others),
+("hold": stopped, keeping its task; "land": landed, its targets given back to the others;
+"drive": driven by hand, `swarm drive`, its targets given back too),
 and the log of requests. It acts on central's registry (the records it is given) and through
 the node's own command functions (OperatorHooks), so that a command from the operator travels
 and is acknowledged like any other. No transport, no clock: now_s and sim_ns are passed in.
@@ -19,7 +21,7 @@ from typing import Any
 
 from central.registry import TargetRecord, TargetStatus, VehicleRecord
 from messages.central import AddTarget
-from messages.command import Hold, Land, Release
+from messages.command import Drive, Hold, Land, Release
 from messages.header import Header
 from messages.operator import OperatorRecord, RemoveTarget, VehicleAction, VehicleOrder
 
@@ -28,14 +30,15 @@ LOG_KEPT = 20  # requests listed in central's status
 SEEN_KEPT = 1000  # (sender, seq) pairs remembered to apply a resent request once
 
 Out = list[tuple[str, Any]]
-Order = type[Hold] | type[Land] | type[Release]
+Order = type[Hold] | type[Land] | type[Release] | type[Drive]
 
 
 @dataclass(frozen=True)
 class OperatorHooks:
     """The node's functions the desk acts through.
 
-    order(now_s, record, kind): command the vehicle Hold, Land or Release (resent until acked).
+    order(now_s, record, kind): command the vehicle Hold, Land, Release or Drive (resent until
+        acked).
     command_plan(now_s, record, plan, arrive_at_ns): command it to follow `plan` (target ids).
     lose(record, why): take the vehicle's targets back for the others (they wait again).
     cancel_round(target_id): drop the open bidding round if it names this target.
@@ -67,13 +70,13 @@ class OperatorDesk:
         self.scenario_target_ids = scenario_target_ids
         self.targets = targets
         self.hooks = hooks
-        self.withheld: dict[int, VehicleAction] = {}  # vehicle -> "hold" | "land"
+        self.withheld: dict[int, VehicleAction] = {}  # vehicle -> "hold" | "land" | "drive"
         self.log: list[OperatorRecord] = []
         self._seen: deque[tuple[str, int]] = deque(maxlen=SEEN_KEPT)
 
     # -- what the allocation asks ----------------------------------------------------------
     def withholds(self, vehicle_id: int) -> bool:
-        """The operator keeps this vehicle out of allocation (held or landed)."""
+        """The operator keeps this vehicle out of allocation (held, landed or driven)."""
         return vehicle_id in self.withheld
 
     def reserves(self, target: TargetRecord) -> bool:
@@ -97,7 +100,8 @@ class OperatorDesk:
         return out
 
     def order(self, now_s: float, message: VehicleOrder, sim_ns: int) -> Out:
-        """Hold, land, resume or release the named vehicles (none named: every live one)."""
+        """Hold, land, resume, release or drive the named vehicles (none named: every live
+        one; drive: exactly one)."""
         named = " ".join(map(str, message.vehicle_ids)) or "--all"
         out: Out = []
 
@@ -190,7 +194,10 @@ class OperatorDesk:
             "land": self._land,
             "resume": self._resume,
             "release": self._release,
+            "drive": self._drive,
         }[message.action]
+        if message.action == "drive" and len(message.vehicle_ids) != 1:
+            raise Refused("drive names exactly one vehicle")
         if message.action == "resume" and not message.vehicle_ids:
             chosen = [v for v in chosen if v in self.withheld]  # --all: the held ones
             if not chosen:
@@ -221,6 +228,8 @@ class OperatorDesk:
         held = self.withheld.get(vehicle_id)
         if action == "hold" and held == "land":
             return f"vehicle {vehicle_id} is landed: resume or release it first"
+        if action == "drive" and held == "land":
+            return f"vehicle {vehicle_id} is landed: release it first"
         if action == "resume" and held is None:
             return f"vehicle {vehicle_id} is not held: nothing to resume"
         return None
@@ -253,6 +262,14 @@ class OperatorDesk:
         if record.plan:
             self.hooks.lose(record, f"released by the operator ({by})")
         return self.hooks.order(now_s, record, Release)
+
+    def _drive(self, now_s: float, record: VehicleRecord, _sim_ns: int, by: str) -> Out:
+        """By hand (`swarm drive`): its task (if any) goes back to the pool, and central
+        leaves it out of allocation until a release or resume."""
+        self.withheld[record.vehicle_id] = "drive"
+        if record.plan:
+            self.hooks.lose(record, f"driven by the operator ({by})")
+        return self.hooks.order(now_s, record, Drive)
 
     def _known(self) -> str:
         return "its vehicles: " + (", ".join(map(str, sorted(self.vehicles))) or "none")

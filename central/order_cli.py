@@ -37,7 +37,7 @@ from messages.vehicle import Mode
 
 CONFIRM_TIMEOUT_S = 10.0  # the order travels, is acknowledged and shows in the next state
 vehicle_id = number(int, 1, 9999)
-STOPPED = (Mode.HOLDING, Mode.LANDED)
+STOPPED = (Mode.HOLDING, Mode.LANDED, Mode.DRIVEN)
 
 SUMMARY: dict[str, str] = {
     "hold": "stop where it is and keep its task; central leaves it out of allocation. "
@@ -57,6 +57,8 @@ def effect(action: str) -> Callable[[VehicleEntry], bool]:
         return lambda v: v.operator == "hold" and v.mode is Mode.HOLDING
     if action == "land":
         return lambda v: v.operator == "land" and v.mode is Mode.LANDED
+    if action == "drive":
+        return lambda v: v.operator == "drive" and v.mode is Mode.DRIVEN
     return lambda v: v.operator == "" and v.mode not in STOPPED
 
 
@@ -84,7 +86,9 @@ def run(action: VehicleAction, argv: Sequence[str] | None = None) -> int:
     if not args.vehicles and not args.all:
         build_parser(action).error("name a VEHICLE or give --all")
     resolve_connection(args)
-    return run_client(action, args, lambda session, keys: _order(session, keys, action, args))
+    return run_client(
+        action, args, lambda session, keys: order_vehicles(session, keys, action, args)
+    )
 
 
 def hold(argv: Sequence[str] | None = None) -> int:
@@ -103,9 +107,11 @@ def release(argv: Sequence[str] | None = None) -> int:
     return run("release", argv)
 
 
-def _order(
+def order_vehicles(
     session: zenoh.Session, keys: Keys, action: VehicleAction, args: argparse.Namespace
 ) -> int:
+    """Send the order for args.vehicles (empty: --all) and wait args.timeout_s for central's
+    status to show it; print each vehicle's mode; the exit code (operator_cli)."""
     before = status_of(session, keys.central_status)
     if before is None:
         return fail(action, f"central (fleet {args.fleet!r}) did not answer", NOT_CONFIRMED)

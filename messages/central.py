@@ -115,7 +115,7 @@ class VehicleEntry(msgspec.Struct, frozen=True, kw_only=True):
     task_id: str
     health: HealthLevel
     last_seen_ns: int
-    operator: str = ""  # "hold" or "land": the operator keeps it out of allocation ("" : not)
+    operator: str = ""  # "hold", "land" or "drive": the operator withholds it ("": not)
     late_ticks: int = 0  # of `ticks`, answered after their deadline (the agent's Health)
     ticks: int = 0
     latency_p50_ms: float = 0.0  # reading to actuation, wall ms (the agent's Health)

@@ -112,4 +112,10 @@ class Patrol(_CommandBase, frozen=True, kw_only=True, tag="patrol"):
     zone_runs: ZoneRuns
 
 
-Command = GoTo | Hold | Land | FollowRoute | Release | Follow | Patrol
+class Drive(_CommandBase, frozen=True, kw_only=True, tag="drive"):
+    """Drop the task and follow the operator's manual setpoints (ManualControl on
+    vehicle/{vid}/manual, `swarm drive`) until another command: mode "driven"; hold (zero
+    speed, VehicleState.manual_hold) while none has come for its deadman_s."""
+
+
+Command = GoTo | Hold | Land | FollowRoute | Release | Follow | Patrol | Drive

@@ -129,6 +129,10 @@ class Keys:
     def command_all(self) -> str:
         return f"{self.root}/vehicle/*/command"
 
+    # operator -> agent: `swarm drive`'s manual setpoints
+    def manual(self, vehicle_id: int) -> str:
+        return f"{self.root}/vehicle/{vehicle_id}/manual"
+
     # central -> all
     @property
     def bid_request(self) -> str:

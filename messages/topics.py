@@ -25,7 +25,7 @@ from messages.central import AddTarget, Assignment, BidRequest, CentralStatus, S
 from messages.command import Command
 from messages.diag import Diagnostics
 from messages.keys import ROLES
-from messages.operator import RemoveTarget, VehicleOrder
+from messages.operator import ManualControl, RemoveTarget, VehicleOrder
 from messages.sightings import Sightings
 from messages.sim import (
     Actuation,
@@ -196,6 +196,8 @@ TOPICS: tuple[Topic, ...] = (
     Topic("vehicle/{vid}/sightings", Sightings, Kind.PUBSUB, ("agent",), ("central", "operator"),
           own_publish=True),
     Topic("vehicle/{vid}/command", Command, Kind.PUBSUB, ("central",), ("agent", "operator"),
+          own_subscribe=True),
+    Topic("vehicle/{vid}/manual", ManualControl, Kind.PUBSUB, ("operator",), ("agent",),
           own_subscribe=True),
     Topic("central/bid_request", BidRequest, Kind.PUBSUB, ("central",), ("agent",)),
     Topic("central/assignment", Assignment, Kind.PUBSUB, ("central",), ("operator",)),

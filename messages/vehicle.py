@@ -33,6 +33,7 @@ class Mode(enum.Enum):
     BLOCKED = "blocked"  # has a task but no path to it
     FOLLOWING = "following"  # trailing a moving target (command Follow, issue 12)
     PATROLLING = "patrolling"  # no task: driving its surveillance zone's loop (Patrol)
+    DRIVEN = "driven"  # the operator drives it by hand (command Drive, `swarm drive`)
 
 
 class HealthLevel(enum.Enum):
@@ -55,6 +56,8 @@ class VehicleState(msgspec.Struct, frozen=True, kw_only=True):
         `[agent.avoidance] stuck_after_s` (a deadlock: the next tie-break gives way to it).
     avoiding: the neighbours it is in conflict with now (collision avoidance active).
     z_m, carrot_z_m: a quadrotor's height and its carrot's (m, world z); 0 on the ground.
+    manual_hold: driven by the operator, and no ManualControl has come for its dead-man
+        time: the vehicle holds (zero speed).
     """
 
     header: Header
@@ -77,6 +80,7 @@ class VehicleState(msgspec.Struct, frozen=True, kw_only=True):
     avoiding: tuple[VehicleId, ...] = ()
     z_m: Metres = 0.0
     carrot_z_m: Metres = 0.0
+    manual_hold: bool = False
 
 
 class Intent(msgspec.Struct, frozen=True, kw_only=True):

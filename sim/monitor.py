@@ -17,7 +17,7 @@ from typing import Any
 import msgspec
 
 from messages.central import Assignment
-from messages.command import Follow, FollowRoute, GoTo, Hold, Land, Patrol, Release
+from messages.command import Drive, Follow, FollowRoute, GoTo, Hold, Land, Patrol, Release
 from messages.scenario import Scenario
 from messages.sim import Truth
 from messages.vehicle import Health, Mode, PathPlan, VehicleState
@@ -143,7 +143,9 @@ class RunMonitor:
                 self._ahead.append(message)  # judged when the truth of its stamp is here
             else:
                 self._judge(message)
-        elif isinstance(message, GoTo | FollowRoute | Release | Hold | Land | Patrol | Follow):
+        elif isinstance(
+            message, GoTo | FollowRoute | Release | Hold | Land | Patrol | Follow | Drive
+        ):
             self.commands_seen.setdefault((message.vehicle_id, message.command_id), self.sim_time_s)
             if isinstance(message, Patrol | Follow):
                 self.surveillance.on_command(message)

@@ -14,7 +14,7 @@ import pytest
 from central.config import CentralConfig
 from central.node import CentralNode
 from messages.central import AddTarget, BidRequest
-from messages.command import GoTo, Hold, Land, Release
+from messages.command import Drive, GoTo, Hold, Land, Release
 from messages.header import Header
 from messages.operator import RemoveTarget, VehicleOrder
 from tests.central.test_node import KEYS, bid, of_type, sighting, state
@@ -254,3 +254,43 @@ def test_a_held_vehicle_is_left_out_before_its_state_shows_the_hold() -> None:
     node.handle(1.1, sighting("T1", x=0.0, y=0.0))
     assert node.round is not None and node.round.asked == {2, 3}
     assert node.free_vehicles() == [2, 3]
+
+
+def test_drive_gives_the_target_back_and_keeps_the_vehicle_out_until_released() -> None:
+    node = central()
+    assign(node, "T1", {1: 2.0, 2: 4.0, 3: 6.0})
+    out = node.handle(1.0, order("drive", 1, header=op_header("operator/drive/7")))
+    (drive,) = commands(out, Drive).values()
+    acknowledge(node, 1, "driven", drive.command_id)
+    assert node.targets["T1"].status in ("pending", "bidding")
+    round_ = node.round
+    assert round_ is not None and round_.asked == {2, 3}  # the driven one is not asked
+    assert 1 not in node.free_vehicles()
+    (entry,) = [v for v in node.status().vehicles if v.vehicle_id == 1]
+    assert entry.operator == "drive"
+    assert ("drive 1", "") in log_of(node)
+    assert node.status().operator_log[-1].sender == "operator/drive/7"  # who sent it
+    assert any("driven by the operator (operator/drive/7)" in w for w in node.warnings)
+    out = node.handle(2.0, order("release", 1))
+    (release,) = commands(out, Release).values()
+    acknowledge(node, 1, "idle", release.command_id)
+    assert 1 in node.free_vehicles()
+
+
+@pytest.mark.parametrize(
+    ("vehicles", "reason"),
+    [((1, 2), "drive names exactly one vehicle"), ((), "drive names exactly one vehicle")],
+)
+def test_drive_is_for_one_vehicle(vehicles: tuple[int, ...], reason: str) -> None:
+    node = central()
+    node.handle(1.0, order("drive", *vehicles))
+    assert log_of(node)[-1][1] == reason
+
+
+def test_a_landed_vehicle_is_not_driven() -> None:
+    node = central()
+    (land,) = commands(node.handle(1.0, order("land", 2)), Land).values()
+    acknowledge(node, 2, "landed", land.command_id)
+    out = node.handle(1.5, order("drive", 2))
+    assert not commands(out, Drive)
+    assert "landed: release it first" in log_of(node)[-1][1]
