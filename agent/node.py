@@ -210,11 +210,14 @@ class AgentNode:
                 command = dataclasses.replace(command, speed_mps=speed)
         measured_radps = (reading.wheel_left_radps, reading.wheel_right_radps)
         landed = self.mission.mode == Mode.LANDED
+        radii_m = estimate.radii_m
+        if driven and cautious:  # by hand, half-learned radii turn it: the nominal drive straight
+            radii_m = (self.scenario.vehicle.wheel_radius_m,) * 2
         control = self.control.step(
             ControlInput(
                 command,
                 landed,
-                estimate.radii_m,
+                radii_m,
                 measured_radps,
                 estimate.dt_s,
                 overloaded=overloaded,

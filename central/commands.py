@@ -33,7 +33,7 @@ from messages.keys import Keys
 _LOG = logging.getLogger("zenswarm.central")
 Out = list[tuple[str, Any]]
 Order = type[Hold] | type[Land] | type[Release] | type[Drive]
-Stops = Land | Release  # commands after which a vehicle has none of its old plan to do
+Stops = Land | Release | Drive  # commands after which a vehicle has none of its old plan
 
 
 class Commands:

@@ -107,9 +107,10 @@ def test_driven_it_moves_along_its_heading_and_the_deadman_stops_it() -> None:
     # at the start and at the stop each take at most SETTLE_S of speed, one lost, one gained
     driven_s = seconds + DEADMAN_S
     assert rest[0] - start[0] == pytest.approx(speed_mps * driven_s, abs=speed_mps * SETTLE_S)
-    # straight, but open loop on the learned wheel radii: each within two of its confident
-    # std (RADIUS_CONFIDENT of nominal), the wheels' speeds differ by at most 4 x that, a
-    # curvature of that over the axle, an offset of curvature x length^2 / 2 at the end
+    # straight, but open loop on the wheel radii: the nominal ones until learned (the true
+    # ones here), then each within two of its confident std (RADIUS_CONFIDENT of nominal):
+    # the wheels' speeds differ by at most 4 x that, a curvature of that over the axle, an
+    # offset of curvature x length^2 / 2 at the end
     length_m = speed_mps * (driven_s + SETTLE_S)
     curvature = 4 * RADIUS_CONFIDENT / loop.sim.scenario.vehicle.axle_length_m
     assert abs(rest[1] - start[1]) < curvature * length_m**2 / 2

@@ -261,7 +261,8 @@ def test_drive_gives_the_target_back_and_keeps_the_vehicle_out_until_released() 
     assign(node, "T1", {1: 2.0, 2: 4.0, 3: 6.0})
     out = node.handle(1.0, order("drive", 1, header=op_header("operator/drive/7")))
     (drive,) = commands(out, Drive).values()
-    acknowledge(node, 1, "driven", drive.command_id)
+    out = acknowledge(node, 1, "driven", drive.command_id)
+    assert not commands(out, Release)  # the Drive stands for the revoke: nothing undoes it
     assert node.targets["T1"].status in ("pending", "bidding")
     round_ = node.round
     assert round_ is not None and round_.asked == {2, 3}  # the driven one is not asked

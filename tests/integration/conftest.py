@@ -29,14 +29,17 @@ class Processes:
         self.log_dir = log_dir
         self.started: list[subprocess.Popen[bytes]] = []
 
-    def start(self, name: str, *args: str) -> subprocess.Popen[bytes]:
+    def start(
+        self, name: str, *args: str, stdin: int = subprocess.DEVNULL
+    ) -> subprocess.Popen[bytes]:
+        """stdin: the child's (a file descriptor, e.g. a pty's; default none)."""
         log = open(self.log_dir / f"{name}.log", "wb")  # noqa: SIM115 - child owns it
         process = subprocess.Popen(
             [sys.executable, *args],
             cwd=ROOT,
             stdout=log,
             stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL,
+            stdin=stdin,
             start_new_session=True,
             env=os.environ | {"PYTHONUNBUFFERED": "1"},
         )
