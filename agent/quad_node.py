@@ -44,17 +44,20 @@ from agent.neighbours import NeighbourTable
 from agent.patrol import keep_in_test
 from agent.pipeline import NS
 from agent.pipeline.avoid import MIN_HORIZON_S, neighbour_from
+from agent.pipeline.manual import ManualDrive, ManualLimits
 from agent.pipeline.quad_estimate import QuadEstimation, own_quad_fixes
 from agent.planning.astar import PlanStatus
 from agent.planning.astar3d import VoxelPlanner, WorldPath3D
 from agent.planning.flight_plan import FlightMapParams, FlightPlanner
 from agent.planning.flight_replan import remaining_path
+from agent.quad_manual import QuadManual
 from agent.quad_reports import Flying, QuadOutbox, vec3
 from agent.quad_tasks import QuadSurveillance
 from agent.sightings import forward_sightings
 from messages.central import BidRequest
-from messages.command import Follow, FollowRoute, GoTo, Hold, Land, Patrol, Release
+from messages.command import Drive, Follow, FollowRoute, GoTo, Hold, Land, Patrol, Release
 from messages.keys import Keys
+from messages.operator import ManualControl
 from messages.scenario import Scenario, find_vehicle
 from messages.sim import Actuation, CameraFrame, Sensors
 from messages.vehicle import (
@@ -156,6 +159,9 @@ class QuadAgentNode:
         self.distance_m = 0.0
         self.ticks = 0
         self.tasks = QuadSurveillance(scenario, flight, quad.body_radius_m)  # quad_tasks.py
+        # by hand (mode "driven", agent/quad_manual.py): within the flight's limits
+        limits = ManualLimits(flight.max_speed_mps, YAW_RATE_RADPS, flight.max_climb_mps)
+        self.manual, self.quad_manual = ManualDrive(limits), QuadManual()
 
     # what the batch run and tests read
     @property
@@ -187,10 +193,13 @@ class QuadAgentNode:
                 case CameraFrame():
                     self.estimation.add_fixes(own_quad_fixes(message, self.vehicle_id))
                     self.tasks.target.add_frame(message)
-                case GoTo() | Hold() | Land() | FollowRoute() | Release() | Follow() | Patrol() if (
-                    message.vehicle_id == self.vehicle_id
-                ):
+                case (
+                    GoTo() | Hold() | Land() | FollowRoute() | Release() | Follow() | Patrol()
+                    | Drive()
+                ) if message.vehicle_id == self.vehicle_id:
                     self._command(message)
+                case ManualControl() if message.vehicle_id == self.vehicle_id:
+                    self.manual.receive(message)
                 case BidRequest():
                     out.append(self._bid(message))
         out += forward_sightings(self.outbox.stamper, self.keys, self.vehicle_id, [reading])
@@ -283,6 +292,8 @@ class QuadAgentNode:
     def _control(self, dt_s: float) -> tuple[float, float, float, float]:
         """The cascade on the estimate toward this tick's setpoint; motors off on the ground."""
         estimate = self.estimate
+        if estimate is not None and self.descent is None and self.mission.mode is Mode.DRIVEN:
+            return self._drive(estimate, dt_s)
         if estimate is None or not self.airborne:
             self.cascade.reset()
             return (0.0, 0.0, 0.0, 0.0)
@@ -302,6 +313,20 @@ class QuadAgentNode:
             return (0.0, 0.0, 0.0, 0.0)
         output = self.cascade.update(estimate, setpoint, dt_s)
         w = output.rotor_speeds_radps
+        return (float(w[0]), float(w[1]), float(w[2]), float(w[3]))
+
+    def _drive(self, estimate: QuadEstimate, dt_s: float) -> tuple[float, float, float, float]:
+        """By hand (agent/quad_manual.py): the operator's setpoint through the cascade."""
+        setpoint = self.manual.step(self._now_s())
+        self.mission.manual_hold, self.hold_m = setpoint.held, None  # a Hold hovers at here
+        here = np.asarray(estimate.position_m, dtype=float)
+        out = self.quad_manual.step(setpoint, here, self.yaw_sp, self.airborne, dt_s, self._is_free)
+        self.airborne, self.yaw_sp = out.airborne, out.yaw_rad
+        if not out.airborne:
+            self.cascade.reset()
+            return (0.0, 0.0, 0.0, 0.0)
+        target = PositionSetpoint(out.position_m, out.velocity_mps, out.yaw_rad)
+        w = self.cascade.update(estimate, target, dt_s).rotor_speeds_radps
         return (float(w[0]), float(w[1]), float(w[2]), float(w[3]))
 
     def _setpoint(self, estimate: QuadEstimate, dt_s: float) -> PositionSetpoint | None:
@@ -485,15 +510,17 @@ class QuadAgentNode:
                     self.tracker.schedule(now_s, arrive_at_s)
                 self.path_m, self.outbox.new_path, self.airborne = path.points_xyz, True, True
                 self.hold_m, self.avoid_velocity, self.last_feed = None, None, None
-            case Effect.STOP | Effect.DROP_TASK | Effect.START_FOLLOW:
+            case Effect.STOP | Effect.DROP_TASK | Effect.START_FOLLOW | Effect.DRIVE:
                 if self.tracker is not None and self.last_carrot is not None:
                     self.hold_m = self.last_carrot.carrot_m
                 self.tracker, self.avoid_velocity, self.tasks.loop = None, None, None
                 if effect is Effect.START_FOLLOW and self.mission.task_id:
                     self.tasks.target.start(self.mission.task_id)
                     self.airborne = True  # a follower on the ground takes off (quad_tasks.py)
-                elif effect is Effect.DROP_TASK:
+                elif effect in (Effect.DROP_TASK, Effect.DRIVE):
                     self.tasks.target.stop()
+                if effect is Effect.DRIVE:
+                    self.manual.start()
 
     def _follow(self, path: WorldPath3D) -> None:
         event = Event.PATH_OK if path.status is PlanStatus.OK else Event.PATH_BLOCKED

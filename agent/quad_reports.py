@@ -178,6 +178,7 @@ def quad_state(header: Any, vehicle_id: int, mission: Mission, now: Flying) -> V
         avoiding=now.conflicts,
         z_m=z,
         carrot_z_m=carrot[2],
+        manual_hold=mission.manual_hold and mission.mode is Mode.DRIVEN,
     )
 
 
