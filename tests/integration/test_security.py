@@ -155,7 +155,7 @@ PUBSUB_KEYS = (
     "clock", "camera/fixes", "sim/truth", "sim/faults",
     *(f"sim/{v}/sensors" for v in VEHICLES), *(f"sim/{v}/actuation" for v in VEHICLES),
     *(f"vehicle/{v}/{what}" for v in VEHICLES
-      for what in ("state", "bid", "intent", "health", "path", "command")),
+      for what in ("state", "bid", "intent", "health", "path", "command", "manual")),
     "central/bid_request", "central/assignment", "central/command", "central/targets",
     "central/targets/remove", "central/orders",
 )
@@ -167,6 +167,8 @@ def may_publish(identity: str, key: str) -> bool:
     if parts[0] == "vehicle":
         if parts[2] == "command":
             return identity == "central"  # only central commands vehicles
+        if parts[2] == "manual":
+            return identity == "operator"  # only the operator drives one by hand
         return identity == f"agent-{parts[1]}"  # an agent publishes only its own keys
     if parts[0] == "sim" and parts[-1] == "actuation":
         return identity == f"agent-{parts[1]}"
@@ -180,8 +182,8 @@ def may_publish(identity: str, key: str) -> bool:
 def reader_of(key: str) -> str:
     """An identity that is meant to read `key` (it is the witness of what gets through)."""
     parts = key.split("/")
-    if parts[0] == "vehicle" and parts[2] in ("command", "intent"):
-        return f"agent-{parts[1]}" if parts[2] == "command" else f"agent-{3 - int(parts[1])}"
+    if parts[0] == "vehicle" and parts[2] in ("command", "intent", "manual"):
+        return f"agent-{3 - int(parts[1])}" if parts[2] == "intent" else f"agent-{parts[1]}"
     if parts[-1] == "sensors":
         return f"agent-{parts[1]}"
     if parts[-1] == "actuation" or key == "sim/faults":
