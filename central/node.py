@@ -31,7 +31,7 @@ from central.health_policy import HealthPolicy
 from central.homing import Homing
 from central.journal import FleetRow, Snapshot, TargetRow, VehicleRow
 from central.operator import OperatorDesk, OperatorHooks
-from central.patrols import Patrols
+from central.patrols import Patrols, zone_entries
 from central.registry import (
     BidRound,
     Board,
@@ -468,4 +468,5 @@ class CentralNode:
             self.operator.log,
         )
         reaction = self.follow.reaction if self.follow is not None else ""
-        return msgspec.structs.replace(status, reaction=reaction)
+        zones = zone_entries(board.vehicles.values())
+        return msgspec.structs.replace(status, reaction=reaction, zones=zones)

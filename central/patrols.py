@@ -14,14 +14,16 @@ lost or joins, and only then is the area divided again.
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 from central.commands import Commands, Out
 from central.config import CentralConfig
 from central.costs import PlannerCosts
-from central.registry import Board
+from central.registry import Board, VehicleRecord
 from central.surveillance.policy import SurveillancePolicy, Zones
+from messages.central import ZoneEntry
+from messages.command import Follow, KeepIn, Patrol
 from messages.zone import zone_runs
 
 _LOG = logging.getLogger("zenswarm.central")
@@ -83,3 +85,23 @@ def surveillance_policy(config: CentralConfig, costs: PlannerCosts) -> Surveilla
     if not config.surveillance or costs.grid is None:
         return None
     return SurveillancePolicy(costs.grid)
+
+
+def zone_entries(vehicles: Iterable[VehicleRecord]) -> tuple[ZoneEntry, ...]:
+    """The zone of every live unit whose last command gave it one (a Patrol, or a Follow
+    with a keep-in), by vehicle id: what central's status shows (`swarm watch`)."""
+    entries = []
+    for record in sorted(vehicles, key=lambda r: r.vehicle_id):
+        command = record.command
+        zone = command.keep_in if isinstance(command, Follow) else command
+        if record.alive and isinstance(zone, Patrol | KeepIn):
+            entries.append(
+                ZoneEntry(
+                    vehicle_id=record.vehicle_id,
+                    rows=zone.rows,
+                    cols=zone.cols,
+                    cell_m=zone.cell_m,
+                    zone_runs=zone.zone_runs,
+                )
+            )
+    return tuple(entries)

@@ -139,6 +139,18 @@ class TargetEntry(msgspec.Struct, frozen=True, kw_only=True):
     reached_ns: int = 0
 
 
+class ZoneEntry(msgspec.Struct, frozen=True, kw_only=True):
+    """A unit's surveillance zone as central last sent it (its Patrol, or a follower's
+    keep-in): rows x cols cells of cell_m on the scenario map's grid, zone_runs as in
+    messages/zone.py (row-major, row 0 at y = 0, alternately outside and inside)."""
+
+    vehicle_id: int
+    rows: int
+    cols: int
+    cell_m: float
+    zone_runs: tuple[int, ...]
+
+
 class CentralStatus(msgspec.Struct, frozen=True, kw_only=True):
     """Central's view of the fleet, served by its status queryable."""
 
@@ -151,3 +163,4 @@ class CentralStatus(msgspec.Struct, frozen=True, kw_only=True):
     warnings: tuple[str, ...] = ()  # the newest operator warnings, oldest first
     operator_log: tuple[OperatorRecord, ...] = ()  # the newest operator requests, oldest first
     sim_silent_s: float = 0.0  # wall s since the sim's clock last ticked, when over its bound
+    zones: tuple[ZoneEntry, ...] = ()  # the live units' zones, by vehicle id (swarm watch)
