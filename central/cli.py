@@ -9,6 +9,7 @@ from collections.abc import Sequence
 SUBCOMMANDS: dict[str, tuple[str, str]] = {  # name -> ("module[:function]", help); main()
     "up": ("sim.launcher", "run a scenario: router, sim, central and one agent per vehicle"),
     "status": ("central.status", "show the vehicles and targets of a running swarm"),
+    "watch": ("central.watch", "draw the live map of a running swarm in the terminal"),
     "assign": ("central.assign_cli", "allocate targets to units offline (auction, GA, routes)"),
     "bench": ("agent.avoidance.bench_cli", "benchmark onboard algorithms: DRCA against ORCA"),
     "plan": ("agent.plan_cli", "plan a MovingAI benchmark with the onboard planner, check lengths"),
@@ -44,7 +45,7 @@ def usage() -> str:
     lines += [
         "",
         "start here:  swarm up            (the default scenario, 4 robots, 3 targets)",
-        "while it runs:  swarm status; swarm target add X Y; swarm hold 2; swarm resume 2",
+        "while it runs:  swarm watch; swarm status; swarm target add X Y; swarm hold 2",
     ]
     return "\n".join(lines)
 

@@ -40,6 +40,9 @@ NODE_MODULES = [
     "central/follow_policy.py",
     "sim/node.py",
     "sim/monitor.py",
+    "central/watch_view.py",  # swarm watch's renderer and what it keeps: no transport
+    "central/watch_frame.py",
+    "central/watch_state.py",
 ]
 TRANSPORT = {"zenoh", "pymavlink"}
 PURE_ALLOWED = {"numpy", "scipy", "filterpy", "numba", "__future__"}
