@@ -142,11 +142,11 @@ def _once(shell: Shell, state: WatchState, args: argparse.Namespace) -> int:
     --timeout-s: a silent vehicle is drawn where central last saw it, if it did)."""
     deadline = time.monotonic() + args.timeout_s
     while True:
-        answered = _refresh(shell, state, max(0.1, deadline - time.monotonic()))
-        if answered and has_every_state(state):
+        _refresh(shell, state, max(0.1, deadline - time.monotonic()))
+        if has_every_state(state):
             break
         if time.monotonic() >= deadline:
-            if not answered:
+            if state.status is None:
                 return _fail(f"central did not answer on {shell.keys.central_status} "
                              f"(fleet {args.fleet!r}); is the swarm running?")  # fmt: skip
             break  # draw what there is: a silent vehicle is drawn where central saw it

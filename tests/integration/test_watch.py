@@ -3,7 +3,8 @@ a lockstep `swarm up` of two robots, one box and three targets; `swarm watch --o
 --no-color` draws each vehicle's arrow within one cell of the cell of its TRUE position at the
 sim time of the state it drew, and each target central lists at the cell of its true
 position; once the run has ended, watch says so and where the summary is (exit 1); with no
-router, one line naming the endpoint (exit 3, as every `swarm` command)."""
+router, one line naming the endpoint (exit 3, as every `swarm` command); with a router and
+no swarm, one line naming the key nobody answered on (exit 1)."""
 
 from __future__ import annotations
 
@@ -26,9 +27,15 @@ from messages.keys import Keys
 from messages.scenario import load_scenario_text
 from messages.sim import Truth
 from messages.transport import client_config
+from sim.children import wait_for_port
 from sim.config import SimConfig
 from sim.launcher import free_port
-from tests.integration.conftest import ROOT, wait_until
+from tests.integration.conftest import (  # noqa: F401 - processes is a fixture
+    ROOT,
+    Processes,
+    processes,
+    wait_until,
+)
 
 pytestmark = pytest.mark.integration
 
@@ -201,3 +208,19 @@ def test_watch_with_no_router_is_one_line_naming_the_endpoint() -> None:
     lines = result.stderr.strip().splitlines()
     assert lines == [f"swarm watch: cannot reach a Zenoh router at {endpoint}: "
                      "no router answered within 0.5 s"]  # fmt: skip
+
+
+def test_watch_with_a_router_and_no_swarm_is_one_line_naming_the_key(
+    processes: Processes,  # noqa: F811 - the fixture
+) -> None:
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    processes.start("router", "-m", "central.router", "--listen", endpoint, "--fleet", "none")
+    assert wait_for_port(port, 30.0), processes.log("router")
+    result = _swarm("watch", "--once", "--connect", endpoint, "--fleet", "none",
+                    "--timeout-s", "1")  # fmt: skip
+    assert result.returncode == 1, result.stderr
+    assert result.stderr.strip().splitlines() == [
+        "swarm watch: the sim did not answer on zs/none/sim/scenario (fleet 'none') in 1 s; "
+        "is the swarm running?"
+    ]
