@@ -2,10 +2,10 @@
 
 It connects as `swarm status` does (runs/latest, --run DIR or --connect EP --fleet F; a run
 that has ended says so and where its summary is, at once), asks the sim for its scenario (the
-map and its boxes), reads the vehicles' states, health and planned paths, asks central's
-status for the registry, the targets, the surveillance zones and the warnings, and redraws
-(central/watch_frame.py) at --rate-hz. `--once` draws one frame to stdout, as soon as every
-vehicle of the scenario has sent a state, and exits.
+map and its boxes), reads the vehicles' states, health, planned paths and sightings of free
+agents, asks central's status for the registry, the targets, the surveillance zones and the
+warnings, and redraws (central/watch_frame.py) at --rate-hz. `--once` draws one frame to
+stdout, as soon as every vehicle of the scenario has sent a state, and exits.
 
 Exit codes: 0 drawn (or the run ended while watched: the last line says where its summary
 is); 1 the sim or central did not answer, or the run had ended; 2 bad input; 3 no router.
@@ -37,6 +37,7 @@ from messages.argtypes import number, positive_float
 from messages.central import CentralStatus
 from messages.keys import Keys
 from messages.scenario import Scenario, load_scenario_text
+from messages.sightings import Sightings
 from messages.transport import Shell, add_connection_args, query_one, run_client
 from messages.vehicle import Health, PathPlan, VehicleState
 
@@ -106,6 +107,7 @@ def _watch(
         shell.subscribe(keys.state_all, VehicleState)  # the one place the watch subscribes
         shell.subscribe(keys.health_all, Health)
         shell.subscribe(keys.path_all, PathPlan)
+        shell.subscribe(keys.sightings_all, Sightings)
         state = WatchState(scenario)
         if args.once:
             return _once(shell, state, args)

@@ -18,6 +18,7 @@ from rich.text import Text
 from central.watch_view import (
     ARROWS,
     BOX,
+    FREE_AGENT,
     LOST,
     PATH,
     TARGET_MARKS,
@@ -46,9 +47,9 @@ class FrameInfo:
 
 def lines_besides_map(vehicles: int) -> int:
     """How many lines a frame takes besides the map's rows: header, two borders, legend (2),
-    the vehicles' table (its head, a row each), targets (2: it wraps), notes, and one for
-    the cursor."""
-    return 1 + 2 + 2 + (1 + vehicles) + 2 + WARNING_LINES + 1
+    the vehicles' table (its head, a row each), targets (2: it wraps), free agents, notes,
+    and one for the cursor."""
+    return 1 + 2 + 2 + (1 + vehicles) + 2 + 1 + WARNING_LINES + 1
 
 
 def frame(snapshot: Snapshot, info: FrameInfo, max_cols: int, max_rows: int) -> Group:
@@ -56,6 +57,7 @@ def frame(snapshot: Snapshot, info: FrameInfo, max_cols: int, max_rows: int) -> 
     grid = draw(snapshot, max(1, max_cols - 2), max(1, max_rows))
     parts: list[RenderableType] = [header(snapshot, info), *bordered(grid), legend()]
     parts += [vehicle_table(snapshot), targets_line(snapshot)]
+    parts += [free_agents_line(snapshot)] if snapshot.free_agents else []
     parts += [Text(f"! {note}", style="yellow") for note in info.notes[-WARNING_LINES:]]
     return Group(*parts)
 
@@ -95,7 +97,9 @@ def legend() -> Text:
                         ("critical", "bold red")):  # fmt: skip
         text.append(word, style=style)
         text.append(" ")
-    text.append(f"{LOST} lost  {BOX} box  {UNKNOWN_BOX} unknown box  {PATH} path  1 zone of 1\n")
+    text.append(f"{LOST} lost  {BOX} box  {UNKNOWN_BOX} unknown box  {PATH} path  1 zone of 1  ")
+    text.append(FREE_AGENT, style="bold bright_red")
+    text.append(" free agent\n")
     text.append("targets:")
     for status, mark in TARGET_MARKS.items():
         text.append(" ")
@@ -145,4 +149,13 @@ def targets_line(snapshot: Snapshot) -> Text:
         text.append(TARGET_MARKS.get(t.status, "o"), style=TARGET_STYLES.get(t.status, ""))
         unit = f" -> {t.vehicle_id}" if t.vehicle_id else ""
         text.append(f" {t.target_id} {t.status}{unit} ({t.x_m:.2f}, {t.y_m:.2f});")
+    return text
+
+
+def free_agents_line(snapshot: Snapshot) -> Text:
+    """Each free agent where it was last seen, and how long ago (sim s)."""
+    text = Text("free agents:")
+    for agent in sorted(snapshot.free_agents, key=lambda a: a.agent_id):
+        where = f"({agent.x_m:.2f}, {agent.y_m:.2f})"
+        text.append(f" {agent.agent_id} {where} {agent.age_s:.1f} s ago;")
     return text

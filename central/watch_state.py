@@ -3,9 +3,10 @@ central/watch_view.py draws from it. Pure: no transport, no clock.
 
 The vehicles' own streams are newest-wins per vehicle (their states, health, planned paths:
 a path is published when planned, so a watch started later shows a vehicle's path from its
-next plan on). Central's status gives the registry (alive, the operator's orders), the
-targets, the units' surveillance zones and the warnings; a vehicle whose state has not come
-yet is drawn where central last saw it.
+next plan on), and a free agent is where some vehicle's detection sensor saw it last.
+Central's status gives the registry (alive, the operator's orders), the targets, the units'
+surveillance zones and the warnings; a vehicle whose state has not come yet is drawn where
+central last saw it.
 """
 
 from __future__ import annotations
@@ -14,9 +15,17 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from central.watch_frame import FrameInfo
-from central.watch_view import BoxView, Snapshot, TargetView, VehicleView, ZoneView
+from central.watch_view import (
+    BoxView,
+    FreeAgentView,
+    Snapshot,
+    TargetView,
+    VehicleView,
+    ZoneView,
+)
 from messages.central import CentralStatus, VehicleEntry
 from messages.scenario import Scenario
+from messages.sightings import Sightings, TargetSighting
 from messages.vehicle import Health, PathPlan, VehicleState
 from messages.zone import zone_cells
 
@@ -31,6 +40,7 @@ class WatchState:
     states: dict[int, VehicleState] = field(default_factory=dict)
     health: dict[int, Health] = field(default_factory=dict)
     paths: dict[int, PathPlan] = field(default_factory=dict)
+    sightings: dict[str, TargetSighting] = field(default_factory=dict)  # newest per free agent
     status: CentralStatus | None = None
     ignored: int = 0  # messages and zones the watch does not show
 
@@ -42,6 +52,12 @@ class WatchState:
                 self.health[vid] = _newer(self.health.get(vid), message)
             case PathPlan(vehicle_id=vid):
                 self.paths[vid] = _newer(self.paths.get(vid), message)
+            case Sightings(vehicle_id=vid):
+                for seen in message.sightings:
+                    key = seen.target_id or f"?{vid}"  # a sensor that cannot tell them apart
+                    old = self.sightings.get(key)
+                    if old is None or seen.stamp_ns >= old.stamp_ns:
+                        self.sightings[key] = seen
             case _:
                 self.ignored += 1
 
@@ -75,6 +91,20 @@ class WatchState:
             targets=targets,
             paths={vid: p.points_xy for vid, p in self.paths.items()},
             zones=self.zones(),
+            free_agents=self.free_agents(),
+        )
+
+    def now_ns(self) -> int:
+        """The newest sim time the watch knows: central's status or a vehicle's state."""
+        stamps = [s.header.stamp_ns for s in self.states.values()]
+        stamps += [self.status.header.stamp_ns] if self.status else []
+        return max(stamps, default=0)
+
+    def free_agents(self) -> tuple[FreeAgentView, ...]:
+        now_ns = self.now_ns()
+        return tuple(
+            FreeAgentView(key, s.x_m, s.y_m, max(0.0, (now_ns - s.stamp_ns) / NS))
+            for key, s in sorted(self.sightings.items())
         )
 
     def vehicle_ids(self) -> list[int]:

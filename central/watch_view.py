@@ -16,7 +16,7 @@ point off the map is not drawn. A box covers the columns floor(xmin / s) .. ceil
 and the rows that its y range overlaps likewise: every cell it overlaps with some area.
 
 Layers, each over the one before: zones (a faint background per owner), boxes, planned paths,
-targets, vehicles.
+targets, free agents where last seen, vehicles.
 """
 
 from __future__ import annotations
@@ -33,7 +33,8 @@ EPS = 1e-9  # cells: what float rounding may add to an exact count (60 / 0.1 * 0
 # Heading arrows, counter-clockwise from east (yaw 0) in steps of 45 degrees.
 ARROWS = ("→", "↗", "↑", "↖", "←", "↙", "↓", "↘")
 LOST = "X"  # a vehicle central has lost (liveliness gone, state silent)
-BOX, UNKNOWN_BOX, PATH, EMPTY = "█", "▒", "·", " "
+BOX, UNKNOWN_BOX, PATH, EMPTY, FREE_AGENT = "█", "▒", "·", " ", "F"
+FRESH_S = 2.0  # a free agent seen longer ago than this (sim s) is drawn dim: where it was
 TARGET_MARKS = {"pending": "o", "bidding": "?", "assigned": "@", "reached": "+", "removed": "x"}
 HEALTH_STYLES = {HealthLevel.OK: "bold green", HealthLevel.DEGRADED: "bold yellow",
                  HealthLevel.CRITICAL: "bold red"}  # fmt: skip
@@ -71,6 +72,17 @@ class TargetView:
     y_m: float
     status: str
     vehicle_id: int = 0
+
+
+@dataclass(frozen=True)
+class FreeAgentView:
+    """A free agent (a moving target) where a vehicle's detection sensor last saw it (world
+    frame, m), age_s (sim s) before the frame's time."""
+
+    agent_id: str
+    x_m: float
+    y_m: float
+    age_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -112,6 +124,7 @@ class Snapshot:
     targets: tuple[TargetView, ...] = ()
     paths: dict[int, tuple[tuple[float, float], ...]] = field(default_factory=dict)
     zones: tuple[ZoneView, ...] = ()
+    free_agents: tuple[FreeAgentView, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -210,6 +223,9 @@ def draw(snapshot: Snapshot, max_cols: int, max_rows: int) -> Grid:
     for target in snapshot.targets:
         mark = TARGET_MARKS.get(target.status, "o")
         grid.put(scale.cell_of(target.x_m, target.y_m), mark, TARGET_STYLES.get(target.status, ""))
+    for agent in snapshot.free_agents:
+        style = "bold bright_red" if agent.age_s <= FRESH_S else "dim red"
+        grid.put(scale.cell_of(agent.x_m, agent.y_m), FREE_AGENT, style)
     for vehicle in snapshot.vehicles:
         grid.put(scale.cell_of(vehicle.x_m, vehicle.y_m), *vehicle_symbol(vehicle))
     return grid

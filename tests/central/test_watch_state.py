@@ -12,6 +12,7 @@ from messages.central import CentralStatus, TargetEntry, VehicleEntry, ZoneEntry
 from messages.command import Follow, Hold, KeepIn, Patrol
 from messages.header import Header
 from messages.scenario import load_scenario_text
+from messages.sightings import Sightings, TargetSighting
 from messages.vehicle import Health, HealthLevel, Mode, PathPlan, VehicleState
 from messages.zone import zone_runs
 
@@ -117,3 +118,21 @@ def test_central_lists_the_zone_of_each_live_unit_whose_last_command_gave_one() 
     zones = zone_entries(records)
     assert [z.vehicle_id for z in zones] == [1, 3]
     assert all((z.rows, z.cols, z.cell_m, z.zone_runs) == (2, 4, 1.0, runs) for z in zones)
+
+
+def test_a_free_agent_is_where_it_was_last_seen_with_its_age() -> None:
+    watch = WatchState(SCENARIO)
+
+    def seen(vid: int, agent: str, x: float, stamp_s: float) -> Sightings:
+        sighting = TargetSighting(target_id=agent, x_m=x, y_m=1.0,
+                                  stamp_ns=int(stamp_s * 1e9), noise_std_m=0.05)  # fmt: skip
+        return Sightings(header=header(stamp_s, f"agent/{vid}"), vehicle_id=vid,
+                         sightings=(sighting,))  # fmt: skip
+
+    watch.take(seen(1, "F1", 1.0, 3.0))
+    watch.take(seen(2, "F1", 2.0, 4.0))  # another vehicle saw it later: that one counts
+    watch.take(seen(1, "F1", 0.5, 2.0))  # an older sighting, arrived late: not drawn
+    watch.take(seen(2, "", 3.0, 4.0))  # a sensor that cannot tell them apart
+    watch.status = status(entry(1), entry(2))  # central's sim time: 7 s
+    agents = watch.snapshot().free_agents
+    assert [(a.agent_id, a.x_m, a.age_s) for a in agents] == [("?2", 3.0, 3.0), ("F1", 2.0, 3.0)]

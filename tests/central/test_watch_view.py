@@ -15,7 +15,15 @@ import pytest
 from rich.console import Console
 
 from central.watch_frame import MAP_FIRST_LINE, FrameInfo, frame
-from central.watch_view import BoxView, Snapshot, TargetView, VehicleView, ZoneView, draw
+from central.watch_view import (
+    BoxView,
+    FreeAgentView,
+    Snapshot,
+    TargetView,
+    VehicleView,
+    ZoneView,
+    draw,
+)
 from messages.vehicle import HealthLevel
 
 # the arrows the module's docstring promises, counter-clockwise from east, written out here
@@ -140,6 +148,20 @@ def test_targets_have_their_status_marker_and_vehicles_their_health_colour() -> 
         row, col = cell(vehicle.x_m, vehicle.y_m, s, cols, rows)
         assert colour in grid.styles[row][col]
         assert grid.chars[row][col] == ("→" if vehicle.alive else "X")
+
+
+def test_a_free_agent_is_an_f_bright_when_fresh_dim_when_old_and_a_vehicle_covers_it() -> None:
+    s, cols, rows = oracle(W_M, H_M, COLS, ROWS)
+    agents = (FreeAgentView("F1", 2.0, 1.0, 0.5), FreeAgentView("F2", 8.0, 3.0, 9.0),
+              FreeAgentView("F3", 5.0, 2.0, 0.0))  # fmt: skip
+    vehicle = VehicleView(1, 5.0, 2.0, 0.0)  # on F3
+    grid = draw(Snapshot(width_m=W_M, height_m=H_M, vehicles=(vehicle,), free_agents=agents),
+                COLS, ROWS)  # fmt: skip
+    fresh, old, covered = (cell(a.x_m, a.y_m, s, cols, rows) for a in agents)
+    assert grid.chars[fresh[0]][fresh[1]] == "F" and "bright" in grid.styles[fresh[0]][fresh[1]]
+    assert grid.chars[old[0]][old[1]] == "F" and "dim" in grid.styles[old[0]][old[1]]
+    assert grid.chars[covered[0]][covered[1]] == "→"
+    assert sum(line.count("F") for line in grid.lines()) == 2
 
 
 def test_a_zone_shades_its_cells_only_and_labels_them_with_its_owner() -> None:
