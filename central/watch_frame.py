@@ -12,7 +12,6 @@ import math
 from dataclasses import dataclass
 
 from rich.console import Group, RenderableType
-from rich.table import Table
 from rich.text import Text
 
 from central.watch_view import (
@@ -56,7 +55,7 @@ def frame(snapshot: Snapshot, info: FrameInfo, max_cols: int, max_rows: int) -> 
     """The whole frame, the map drawn on at most (max_cols - 2) x max_rows cells."""
     grid = draw(snapshot, max(1, max_cols - 2), max(1, max_rows))
     parts: list[RenderableType] = [header(snapshot, info), *bordered(grid), legend()]
-    parts += [vehicle_table(snapshot), targets_line(snapshot)]
+    parts += [*vehicle_table(snapshot, max_cols), targets_line(snapshot)]
     parts += [free_agents_line(snapshot)] if snapshot.free_agents else []
     parts += [Text(f"! {note}", style="yellow") for note in info.notes[-WARNING_LINES:]]
     return Group(*parts)
@@ -108,33 +107,40 @@ def legend() -> Text:
     return text
 
 
-def vehicle_table(snapshot: Snapshot) -> Table:
-    table = Table(title=None, box=None, pad_edge=False, show_edge=False)
-    for column in ("id", "", "x m", "y m", "yaw°"):
-        table.add_column(column, no_wrap=True, justify="right")
-    for column in ("mode", "task", "health"):
-        table.add_column(column)  # these wrap when the line is short
-    for column in ("t s", "± m"):
-        table.add_column(column, no_wrap=True, justify="right")
+# numbers first, words last: a line cut at the terminal's edge loses the end of a word
+VEHICLE_COLUMNS = ("id", "", "x m", "y m", "yaw°", "t s", "± m", "health", "mode", "task")
+LEFT_ALIGNED = frozenset({"mode", "task", "health"})
+
+
+def vehicle_table(snapshot: Snapshot, width: int) -> list[Text]:
+    """A line per vehicle under a head line, columns padded to their widest cell and cut at
+    `width` characters (no wrapping: a row stays one line). Plain text, not a rich Table:
+    that took 14 ms a frame to lay out four rows."""
+    rows: list[list[tuple[str, str]]] = []
     for v in sorted(snapshot.vehicles, key=lambda v: v.vehicle_id):
         char, style = vehicle_symbol(v)
         health = (v.health.value if v.alive else "lost") + (
             f" ({', '.join(v.faults)})" if v.faults else ""
         )
         mode = v.mode + (f" ({v.operator} by the operator)" if v.operator else "")
-        table.add_row(
-            str(v.vehicle_id),
-            Text(char, style=style),
-            _fixed(v.x_m, 2),
-            _fixed(v.y_m, 2),
-            "-" if math.isnan(v.yaw_rad) else str(round(math.degrees(v.yaw_rad))),  # not "-0"
-            mode,
-            v.task_id or "-",
-            Text(health, style=style),
-            _fixed(v.stamp_s, 2),
-            _fixed(v.position_std_m, 3),
-        )
-    return table
+        yaw = "-" if math.isnan(v.yaw_rad) else str(round(math.degrees(v.yaw_rad)))  # not "-0"
+        cells = [str(v.vehicle_id), char, _fixed(v.x_m, 2), _fixed(v.y_m, 2), yaw,
+                 _fixed(v.stamp_s, 2), _fixed(v.position_std_m, 3), health, mode, v.task_id or "-"]
+        styles = ["", style, "", "", "", "", "", style, "", ""]
+        rows.append(list(zip(cells, styles, strict=True)))
+    head = [(name, "bold") for name in VEHICLE_COLUMNS]
+    widths = [max(len(row[k][0]) for row in [head, *rows]) for k in range(len(head))]
+    lines = []
+    for row in [head, *rows]:
+        line = Text()
+        for k, (cell, style) in enumerate(row):
+            left = VEHICLE_COLUMNS[k] in LEFT_ALIGNED
+            line.append("  " if k else "")
+            line.append(cell.ljust(widths[k]) if left else cell.rjust(widths[k]), style or None)
+        line.rstrip()
+        line.truncate(width, overflow="crop")
+        lines.append(line)
+    return lines
 
 
 def _fixed(value: float, digits: int) -> str:

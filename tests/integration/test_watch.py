@@ -152,8 +152,8 @@ def test_watch_draws_each_vehicle_within_a_cell_of_its_truth(
     arrows = {rc: ch for rc, ch in drawn.items() if ch in ARROWS}
     assert len(arrows) == len(scenario.vehicles), result.stdout
 
-    # the vehicles' rows: id, arrow, x, y, yaw, mode, task, health, state's sim time, std
-    row_re = re.compile(r"^\s*(\d+)\s+(\S)\s+(\S+)\s+(\S+)\s+(\S+)\s.*\s(\d+\.\d\d)\s+(\d\.\d{3})$")
+    # the vehicles' rows: id, arrow, x, y, yaw, the state's sim time, its std, health, ...
+    row_re = re.compile(r"^\s*(\d+)\s+(\S)\s+(\S+)\s+(\S+)\s+(\S+)\s+(\d+\.\d\d)\s+(\d\.\d{3})\s")
     table = {int(m[1]): m for line in lines if (m := row_re.match(line))}
     assert sorted(table) == [v.id for v in scenario.vehicles], result.stdout
     # the most one tick can move a robot: both wheels at full speed (15 rad/s x 0.03 m)
