@@ -7,12 +7,16 @@ what they answered: `sim/scenario` once, as {"toml": text}; `central/status` abo
 second. Log times are wall-clock ns at the recorder; every message's own header keeps its
 stamp (sim time). A channel `/scene` holds the 3D scene (foxglove.SceneUpdate, protobuf).
 
+JSON has no NaN: msgspec writes a NaN (central's status gives a vehicle with no state yet a NaN
+position) as null, and reading it back puts a NaN wherever a float field holds a null.
+
 Pure of transport: `mcap` (the reader of mcap.dev) and msgspec only.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import struct
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -20,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import msgspec
+import msgspec.inspect as mi
 from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import make_reader
 from mcap.records import Channel, Message
@@ -108,13 +113,55 @@ class Recording:
                 found = decoders.get(channel.topic)
                 if found is None:
                     topic, _values = topic_of(root_of(channel.topic), channel.topic)
-                    decoder = None if topic.message is bytes else msgspec.json.Decoder(
-                        topic.message
-                    )
+                    decoder = None if topic.message is bytes else _JsonDecoder(topic.message)
                     found = decoders[channel.topic] = (topic, decoder)
                 topic, decoder = found
                 decoded = decoder.decode(message.data) if decoder is not None else None
                 yield Recorded(channel.topic, topic, decoded, message.log_time, message.data)
+
+
+class _JsonDecoder:
+    """A message type's JSON decoder that reads a null in a float field as the NaN it was."""
+
+    def __init__(self, message_type: Any) -> None:
+        self.type = message_type
+        self.info = mi.type_info(message_type)
+        self.typed = msgspec.json.Decoder(message_type)
+
+    def decode(self, data: bytes) -> Any:
+        try:
+            return self.typed.decode(data)
+        except msgspec.ValidationError:  # a NaN, written as null (or a true error: raised)
+            raw = msgspec.json.decode(data)
+            return msgspec.convert(_nan_for_null(raw, self.info), self.type)
+
+
+def _nan_for_null(value: Any, info: Any) -> Any:
+    """`value` (JSON builtins) with None -> NaN where `info` (msgspec.inspect) is a float."""
+    if value is None:
+        floats = isinstance(info, mi.FloatType) or (
+            isinstance(info, mi.UnionType)
+            and not any(isinstance(t, mi.NoneType) for t in info.types)
+            and any(isinstance(t, mi.FloatType) for t in info.types)
+        )
+        return math.nan if floats else None
+    if isinstance(info, mi.StructType) and isinstance(value, dict):
+        for f in info.fields:
+            if f.encode_name in value:
+                value[f.encode_name] = _nan_for_null(value[f.encode_name], f.type)
+    elif isinstance(info, mi.UnionType) and isinstance(value, dict):
+        for option in info.types:  # a tagged union: the struct whose tag the value carries
+            if isinstance(option, mi.StructType) and (
+                option.tag_field is None or value.get(option.tag_field) == option.tag
+            ):
+                return _nan_for_null(value, option)
+    elif isinstance(info, mi.VarTupleType | mi.ListType) and isinstance(value, list):
+        return [_nan_for_null(item, info.item_type) for item in value]
+    elif isinstance(info, mi.TupleType) and isinstance(value, list):
+        return [_nan_for_null(v, t) for v, t in zip(value, info.item_types, strict=False)]
+    elif isinstance(info, mi.DictType) and isinstance(value, dict):
+        return {k: _nan_for_null(v, info.value_type) for k, v in value.items()}
+    return value
 
 
 def _channel_counts(reader: Any) -> dict[str, int]:

@@ -157,12 +157,15 @@ def cli(*args: str) -> subprocess.CompletedProcess[str]:
 
 def sim_time_part(status: dict[str, Any]) -> dict[str, Any]:
     """Central's status without what it measures on the wall clock (how long the stopped sim
-    and the links have been silent) and without the reply's own sequence number."""
+    and the links have been silent, and the warnings it raises on that: "(wall)") and without
+    the reply's own sequence number."""
     vehicles = [{k: v for k, v in row.items() if k != "link_silent_s"}
                 for row in status["vehicles"]]
     header = {k: v for k, v in status["header"].items() if k != "seq"}
-    rest = {k: v for k, v in status.items() if k not in ("sim_silent_s", "vehicles", "header")}
-    return rest | {"vehicles": vehicles, "header": header}
+    warnings = [w for w in status["warnings"] if "(wall)" not in w]
+    rest = {k: v for k, v in status.items()
+            if k not in ("sim_silent_s", "vehicles", "header", "warnings")}
+    return rest | {"vehicles": vehicles, "header": header, "warnings": warnings}
 
 
 def diagnostics(session: zenoh.Session, keys: Keys) -> list[Diagnostics]:

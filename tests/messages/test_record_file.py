@@ -6,6 +6,8 @@ the cut, in order."""
 
 from __future__ import annotations
 
+import math
+
 import foxglove
 import foxglove.mcap
 import jsonschema
@@ -13,11 +15,12 @@ import pytest
 from mcap.reader import make_reader
 
 from central.record import Recorder
+from messages.central import CentralStatus, VehicleEntry
 from messages.header import Header
 from messages.keys import Keys
 from messages.record_file import CHUNK_BYTES, RecordError, Recording, message_schema
 from messages.topics import TOPICS, Kind, topic_of
-from messages.vehicle import Mode, VehicleState
+from messages.vehicle import HealthLevel, Mode, VehicleState
 
 SCENARIO = """
 name = "record-file"
@@ -85,6 +88,25 @@ def test_a_file_cut_short_gives_what_came_before_the_cut(tmp_path: object) -> No
     assert not recording.complete
     back = [r.message for r in recording.messages() if r.key == KEYS.state(1)]
     assert 0 < len(back) < len(states) and back == states[: len(back)]
+
+
+def test_a_nan_recorded_as_null_reads_back_as_nan(tmp_path: object) -> None:
+    """Central's status gives a vehicle with no state a NaN position; JSON writes it null."""
+    context = foxglove.Context()
+    path = tmp_path / "nan.mcap"  # type: ignore[operator]
+    writer = foxglove.open_mcap(path, context=context)
+    recorder = Recorder(context, SCENARIO, KEYS.root)
+    topic, _values = topic_of(KEYS.root, KEYS.central_status)
+    entry = VehicleEntry(vehicle_id=1, alive=True, x_m=math.nan, y_m=0.5, yaw_rad=math.nan,
+                         mode=Mode.IDLE, task_id="", health=HealthLevel.OK, last_seen_ns=0)
+    status = CentralStatus(header=Header(stamp_ns=1, sender="central/0", seq=1),
+                           vehicles=(entry,), targets=())
+    recorder.log(KEYS.central_status, topic, status)
+    writer.close()
+    (back,) = [r.message for r in Recording(path).messages() if r.key == KEYS.central_status]
+    (vehicle,) = back.vehicles
+    assert math.isnan(vehicle.x_m) and math.isnan(vehicle.yaw_rad) and vehicle.y_m == 0.5
+    assert back.header == status.header
 
 
 def test_what_is_no_recording_is_refused_with_its_name(tmp_path: object) -> None:
