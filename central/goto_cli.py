@@ -17,7 +17,7 @@ from collections.abc import Sequence
 import zenoh
 
 from central.operator_cli import request_header
-from central.status import resolve_connection
+from central.status import OPERATOR_CONNECT_TIMEOUT_S, resolve_connection
 from messages.central import AddTarget, CentralStatus, TargetEntry
 from messages.codec import encode
 from messages.keys import Keys
@@ -52,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("y_m", type=finite, metavar="Y", help="y of the point, metres")
     parser.add_argument("--id", help="the target's id (default: goto-N-<time>)")
     parser.add_argument("--run", help="a run folder of `swarm up` (its connection.json)")
-    add_connection_args(parser)
+    add_connection_args(parser, OPERATOR_CONNECT_TIMEOUT_S)
     return parser
 
 

@@ -52,9 +52,10 @@ class HealthPolicy:
         record.health, record.fault_codes = health.level, health.fault_codes
         if health.level == before:
             return []
+        detail = f": {health.detail}" if health.detail else ""
         self.board.warn(
             f"vehicle {health.vehicle_id} is {health.level.value} "
-            f"({', '.join(health.fault_codes) or 'no fault'}): {health.detail}"
+            f"({', '.join(health.fault_codes) or 'no fault'}){detail}"
         )
         self.board.dirty = True
         if health.level != HealthLevel.CRITICAL:

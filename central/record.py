@@ -29,7 +29,7 @@ import zenoh
 from foxglove.channels import SceneUpdateChannel
 
 from central.scene import SceneState
-from central.status import resolve_connection
+from central.status import OPERATOR_CONNECT_TIMEOUT_S, resolve_connection
 from messages.argtypes import number, positive_float
 from messages.central import CentralStatus
 from messages.keys import Keys
@@ -77,7 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--duration-s", type=positive_float, help="stop after this much wall time (s, > 0)"
     )
     parser.add_argument("--run", help="a run folder of `swarm up` (its connection.json)")
-    add_connection_args(parser, SCENARIO_TIMEOUT_S)
+    add_connection_args(parser, OPERATOR_CONNECT_TIMEOUT_S)
     return parser
 
 

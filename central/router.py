@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 import zenoh
 
+from messages.argtypes import endpoint, fleet
 from messages.keys import Keys
 from messages.transport import (
     DEFAULT_ENDPOINT,
@@ -36,6 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--listen",
         action="append",
+        type=endpoint,
         metavar="ENDPOINT",
         help=f"endpoint to listen on (repeatable; default {DEFAULT_ENDPOINT})",
     )
@@ -46,6 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--fleet",
+        type=fleet,
         default=DEFAULT_FLEET,
         help="fleet whose presence key the router announces (default 'default')",
     )

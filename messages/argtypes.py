@@ -14,6 +14,7 @@ from collections.abc import Callable
 from messages.keys import Keys
 
 # <protocol>/<address>[?metadata][#config], as Zenoh spells endpoints (tcp/127.0.0.1:7447)
+_IP_TRANSPORTS = ("tcp", "udp", "tls", "quic", "ws")
 _ENDPOINT = re.compile(r"^[a-z][a-z0-9+-]*/[^/?#\s][^\s]*$")
 MAX_SEED = 2**63 - 1  # the seeds numpy's default_rng and msgspec ints both take
 MAX_PORT = 65535
@@ -58,11 +59,20 @@ port = number(int, 1, MAX_PORT)
 
 
 def endpoint(text: str) -> str:
-    """A Zenoh endpoint `<protocol>/<address>`, like tcp/127.0.0.1:7447."""
+    """A Zenoh endpoint `<protocol>/<address>`, like tcp/127.0.0.1:7447; on an IP transport
+    (tcp, udp, tls, quic, ws) the address ends in a port, 1-65535."""
     if not _ENDPOINT.match(text):
         raise argparse.ArgumentTypeError(
             f"{text!r} is not a Zenoh endpoint: write <protocol>/<address>, like tcp/127.0.0.1:7447"
         )
+    protocol, address = text.split("/", 1)
+    if protocol in _IP_TRANSPORTS:
+        port_text = address.split("#", 1)[0].rsplit(":", 1)
+        if len(port_text) != 2 or not port_text[1].isdigit() or not 1 <= int(port_text[1]) <= 65535:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} names no port: write {protocol}/<host>:<port>, like "
+                f"{protocol}/127.0.0.1:7447"
+            )
     return text
 
 

@@ -28,6 +28,7 @@ import numpy as np
 from agent.avoidance.bench.run import METHODS, PeerMissing, Row, run
 from agent.avoidance.pointmass import Scenario, SimSettings, circle, crossing
 from agent.avoidance.types import AvoidanceParams
+from messages.argtypes import seed
 
 BENCHES = ("avoidance",)
 COLUMNS = (
@@ -54,7 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--method", choices=METHODS, action="append", help="repeatable; default: both"
     )
-    parser.add_argument("--seed", type=int, default=0, help="crossing: placement seed")
+    parser.add_argument("--seed", type=seed, default=0, help="crossing: placement seed (0 or more)")
     parser.add_argument("--json", action="store_true", help="one JSON object per run")
     return parser
 

@@ -71,10 +71,17 @@ def test_no_router_is_one_line_naming_the_endpoint(command: list[str]) -> None:
     )
 
 
-def test_an_endpoint_zenoh_cannot_parse_is_one_line() -> None:
+def test_an_endpoint_without_a_port_is_refused_before_connecting() -> None:
     result = _swarm("status", "--connect", "tcp/127.0.0.1", "--connect-timeout-s", "0.5")
+    assert result.returncode == 2  # bad input, said by argparse: no wait for a router
+    assert "'tcp/127.0.0.1' names no port" in result.stderr.strip().splitlines()[-1]
+
+
+def test_a_host_that_does_not_resolve_is_one_line() -> None:
+    endpoint = "tcp/host.invalid:7447"  # RFC 2606: .invalid never resolves
+    result = _swarm("status", "--connect", endpoint, "--connect-timeout-s", "0.5")
     assert result.returncode == 3
-    assert "cannot reach a Zenoh router at tcp/127.0.0.1: " in _one_clean_line(result.stderr)
+    assert f"cannot reach a Zenoh router at {endpoint}: " in _one_clean_line(result.stderr)
 
 
 def test_swarm_up_on_a_held_port_refuses_before_any_run(tmp_path: Path, held_port: int) -> None:

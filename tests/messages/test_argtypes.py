@@ -70,3 +70,10 @@ def test_endpoints_need_a_protocol_and_an_address() -> None:
     for bad in ("127.0.0.1:7447", "tcp/", "/x", "tcp 127.0.0.1"):
         with pytest.raises(argparse.ArgumentTypeError, match="not a Zenoh endpoint"):
             endpoint(bad)
+
+
+def test_an_ip_endpoint_needs_a_port_in_range() -> None:
+    assert endpoint("tls/fleet.example:7447") == "tls/fleet.example:7447"
+    for bad in ("tcp/127.0.0.1", "tcp/127.0.0.1:0", "tcp/127.0.0.1:65536", "udp/[::1]:x"):
+        with pytest.raises(argparse.ArgumentTypeError, match="names no port"):
+            endpoint(bad)
