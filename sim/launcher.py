@@ -352,7 +352,8 @@ def _run(
     }
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=_jsonable))
     (run_dir / "trace.json").write_text(json.dumps(monitor.trace()))
-    reached = (verdict["reached"], verdict["targets"]) if verdict else (0, len(monitor.targets))
+    # the sim's count; with no verdict (the run interrupted first) the vehicles' own account
+    reached = (verdict["reached"], verdict["targets"]) if verdict else None
     reporter.summary(monitor, outcome, reached)
     return 0 if outcome == "success" else 1
 

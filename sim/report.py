@@ -51,7 +51,7 @@ class Reporter:
         self, monitor: RunMonitor, outcome: str, reached: tuple[int, int] | None = None
     ) -> None:
         """The tables (what the bus told), then the outcome line; reached: (targets truly
-        reached, targets) from the sim's verdict (default: the monitor's count)."""
+        reached, targets) from the sim's verdict (None: the monitor's count, said as such)."""
         targets = Table(title="targets")
         for column in (
             "target",
@@ -103,12 +103,13 @@ class Reporter:
         if timing:
             self.console.print(_timing_line(timing, summary["realtime"]["overloaded_vehicles"]))
         count, total = reached or (len(monitor.reached()), len(monitor.targets))
+        account = "" if reached else " by the vehicles' own account (no verdict from the sim)"
         # late: in real time, the actuations that came after their tick (the sim's measure);
         # in lockstep, the ticks that started on the timeout instead of every answer
         late = sum(t["late"] for t in timing) if timing else summary["late_ticks"]
         self.console.print(
             f"[{colour}]{outcome}[/{colour}]: {count}/{total} "
-            f"targets reached{_spotted(monitor.spotting)} "
+            f"targets reached{account}{_spotted(monitor.spotting)} "
             f"in {monitor.sim_time_s:.1f} s of sim time "
             f"({late} late ticks, {summary['collisions']} obstacle contacts, "
             f"{summary['vehicle_contact_count']} vehicle contacts)"
