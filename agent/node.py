@@ -30,13 +30,17 @@ from agent.pipeline.control import Control, ControlInput
 from agent.pipeline.diagnose import DiagnoseInput, SelfDiagnosis
 from agent.pipeline.estimate import Estimate, EstimateInput, Estimation, ekf_params, own_fixes
 from agent.pipeline.follow import Following, FollowInput
+from agent.pipeline.geofence import FenceGuard
 from agent.pipeline.plan import MapAndPlan, MapInput
 from agent.pipeline.track import Tracking, TrackInput
 from agent.planning.astar import PlanStatus, WorldPath
+from agent.planning.fence import fenced_grid
+from agent.planning.grid import scenario_grid
 from agent.reports import Before, Outbox
 from agent.sightings import forward_sightings
 from messages.central import BidRequest
 from messages.command import Follow, FollowRoute, GoTo, Hold, Land, Patrol, Release
+from messages.fence import GeofenceSpec
 from messages.keys import Keys
 from messages.scenario import Scenario, find_vehicle
 from messages.sim import Actuation, CameraFrame, Sensors
@@ -71,6 +75,7 @@ class AgentNode:
         params = ekf_params(vp, config.wheel_speed_std_radps, config.camera_std_m)
         self.estimation = Estimation((start.x_m, start.y_m, start.yaw_rad), params)
         self.planning = MapAndPlan(scenario, vp.body_radius_m + config.inflation_margin_m)
+        self.fence = self._fence_guard(scenario.geofence)  # the keep-in watch
         self.tracking = Tracking(config.pursuit)
         # The trailing law's wheel limit: the pure pursuit's cruise (0.35 of the motors' 0.45 m/s
         # by default), not the motors' top speed: a wheel asked for what its motor gives only at
@@ -97,6 +102,14 @@ class AgentNode:
         self.detection = scenario.detection.ground  # its sector sets the patrol's lanes
         self.patrol: PatrolLoop | None = None
         self.patrol_piece = 0  # 0: the lead-in, then the loop's pieces in turn
+
+    def _fence_guard(self, fence: GeofenceSpec) -> FenceGuard:
+        """The keep-in watch, with the map it plans a way back on: the known obstacles and
+        the keep-out zones, not the keep-in (agent/pipeline/geofence.py)."""
+        inflation_m = self.planning.inflation_m
+        open_map = scenario_grid(self.scenario.map, inflation_m)
+        keep_out = GeofenceSpec(keep_out=fence.keep_out)
+        return FenceGuard(fence, fenced_grid(open_map, keep_out, inflation_m))
 
     def _avoidance(self, priority: int, body_radius_m: float) -> Avoidance:
         settings = self.config.avoidance
@@ -159,6 +172,7 @@ class AgentNode:
         """Stages 1-2, for every reading: estimate, then map its range hits (and replan)."""
         estimate = self.estimation.step(EstimateInput.of(reading))
         following = self.mission.mode == Mode.GOING and self.tracking.tracker is not None
+        following = following and not self.fence.returning  # the way back is not replanned
         goal_xy, hits_xy = self.mission.goal_xy if following else None, reading.range_hits_xy
         here_xy = (estimate.x_m, estimate.y_m)
         mapped = self.planning.update(MapInput(here_xy, hits_xy, self.tracking.path_xy, goal_xy))
@@ -168,18 +182,27 @@ class AgentNode:
 
     def _tick(self, reading: Sensors, estimate: Estimate) -> tuple[str, Actuation]:
         """Stages 3-6 on the newest reading: track, avoid, control, diagnose; the actuation."""
-        now_s, going = reading.header.stamp_ns / NS, self.mission.mode in MOVING
+        now_s = reading.header.stamp_ns / NS
+        fence = self.fence.step(estimate.x_m, estimate.y_m, now_s, self.planning.grid)
+        if fence.way_back is not None:  # outside the keep-in: hold, then come back
+            self.tracking.follow(fence.way_back.points_xy, self.fence.is_clear, now_s, None)
+            self.outbox.new_path = True
+        elif fence.outside and not self.fence.returning:
+            self.tracking.stop()  # no way back found yet: hold
+        going = self.mission.mode in MOVING or self.fence.returning
         # go gently while the radii are not learned yet, or while this agent cannot keep up
         # with its ticks (each late tick drives on older commands: paper V, degrade gracefully)
         overloaded = OVERLOADED in self.diagnosis.health.codes
         cautious = None in estimate.radius_ratios
         track = self.tracking.step(TrackInput(estimate.pose, now_s, going, cautious, overloaded))
-        if track.arrived and self.mission.mode is Mode.PATROLLING and self.patrol is not None:
+        if track.arrived and self.fence.returning:
+            self._back_inside()
+        elif track.arrived and self.mission.mode is Mode.PATROLLING and self.patrol is not None:
             self._follow_patrol(self.patrol_piece + 1)  # the next piece (agent/patrol.py)
         elif track.arrived:
             self._carry_out(self.mission.arrived(self.central_lost()))
         neighbours, command = self._neighbours(now_s), track.command
-        if self.mission.mode == Mode.FOLLOWING:  # the trailing law stands for the carrot
+        if self.mission.mode == Mode.FOLLOWING and not self.fence.returning:  # trailing law
             others = tuple((float(n.position_m[0]), float(n.position_m[1])) for n in neighbours)
             command = self.following.step(FollowInput(estimate.pose, now_s, others))
         avoided = self.avoidance.step(
@@ -220,7 +243,9 @@ class AgentNode:
                 battery_fraction=reading.battery_fraction,
                 radius_ratios=estimate.radius_ratios,
                 judge_wheels=self.deadlines.judge_wheels,
-                extra=tuple(c for c in (self.deadlines.condition(),) if c is not None),
+                extra=tuple(
+                    c for c in (self.deadlines.condition(), fence.condition) if c is not None
+                ),
             )
         )
         if health.level == "critical":  # paper V: a critical fault stops the task and lands
@@ -262,6 +287,16 @@ class AgentNode:
         ]
 
     # -- the mission -----------------------------------------------------------------------
+    def _back_inside(self) -> None:
+        """The way back inside the keep-in is done: go on with the task."""
+        self.fence.back()
+        self.tracking.stop()
+        mode = self.mission.mode
+        if mode in (Mode.GOING, Mode.BLOCKED) and self.mission.goal_xy is not None:
+            self._start_leg(None)
+        elif mode is Mode.PATROLLING and self.patrol is not None:
+            self._follow_patrol(self.patrol_piece)
+
     def _command(self, command: Command) -> None:
         effect = self.mission.command(command)
         if effect is Effect.START_LEG and isinstance(command, GoTo):
@@ -274,7 +309,19 @@ class AgentNode:
                 self.following.inside = keep_in_test(command.keep_in, self.grid.spec)
 
     def _carry_out(self, effect: Effect, path: WorldPath | None = None) -> None:
-        """Do what a mission transition asks of the stages."""
+        """Do what a mission transition asks of the stages. On the way back inside the keep-in
+        the mission moves, and the way back goes on (_back_inside then takes up the task);
+        only a landing ends it."""
+        if self.fence.returning and self.mission.mode is Mode.LANDED:
+            self.fence.back()
+        elif self.fence.returning:
+            if effect is Effect.START_FOLLOW:
+                self.following.start(self.mission.task_id)
+            elif effect is Effect.DROP_TASK:
+                self.following.stop()
+            elif effect is Effect.START_LEG:
+                self._start_leg(None)  # the mission learns PATH_OK or PATH_BLOCKED
+            return
         match effect:
             case Effect.START_LEG:
                 self._start_leg(None)
@@ -304,6 +351,9 @@ class AgentNode:
 
     def _follow_patrol(self, piece: int) -> None:
         assert self.patrol is not None
+        if self.fence.returning:  # the way back first; _back_inside joins the loop after
+            self.patrol_piece = piece
+            return
         now_s, self.patrol_piece = (self.estimation.last_stamp_ns or 0) / NS, piece
         self.tracking.follow(self.patrol.piece(piece), self.planning.is_clear, now_s, None)
         self.outbox.new_path = True

@@ -12,6 +12,7 @@ from __future__ import annotations
 from central.commands import Commands, Out
 from central.registry import Board, TargetRecord, TargetStatus, VehicleRecord
 from messages.command import Land
+from messages.fence import GEOFENCE_BREACH
 from messages.vehicle import Health, HealthLevel
 
 
@@ -48,8 +49,10 @@ class HealthPolicy:
         """Escalation: degraded units get a lower priority; a critical one loses its tasks to
         the others and is landed, and the operator is told."""
         record = self.board.vehicle(health.vehicle_id)
-        before = record.health
+        before, codes_before = record.health, record.fault_codes
         record.health, record.fault_codes = health.level, health.fault_codes
+        if GEOFENCE_BREACH in health.fault_codes and GEOFENCE_BREACH not in codes_before:
+            self.board.warn(self.breach(record))
         if health.level == before:
             return []
         self.board.warn(
@@ -61,6 +64,13 @@ class HealthPolicy:
             return []
         self.lose(record, "critical health")
         return self.commands.order(now_s, record, Land)
+
+    @staticmethod
+    def breach(record: VehicleRecord) -> str:
+        """The operator's warning for a vehicle that reports itself outside the keep-in."""
+        state = record.state
+        at = f" at ({state.x_m:.2f}, {state.y_m:.2f})" if state is not None else ""
+        return f"geofence breach by vehicle {record.vehicle_id}{at}: it comes back inside"
 
     def check_silence(self) -> None:
         """A live vehicle with no state for state_timeout_s (sim time) loses its tasks; one

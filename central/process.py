@@ -16,6 +16,7 @@ import msgspec
 import zenoh
 
 from agent.config import agent_config
+from agent.planning.fence import fenced_grid
 from agent.planning.grid import scenario_grid
 from central.allocate import warm_up_allocators
 from central.assignment.slots import slot_spacing_m
@@ -100,7 +101,9 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     margin_m = agent_config(scenario, text, source).inflation_margin_m
     check_scenario(scenario, text, source, margin_m)  # an impossible one: exit 2, why said
     inflation_m = scenario.vehicle.body_radius_m + margin_m
-    costs = PlannerCosts(scenario_grid(scenario.map, inflation_m))
+    costs = PlannerCosts(
+        fenced_grid(scenario_grid(scenario.map, inflation_m), scenario.geofence, inflation_m)
+    )
     config = central_config(scenario, text, source)
     node = CentralNode(
         config,

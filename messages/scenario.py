@@ -17,6 +17,7 @@ from typing import Annotated, Any, Literal, TypeVar
 
 import msgspec
 
+from messages.fence import GeofenceSpec
 from messages.scenario_follow import FollowSpec
 from messages.scenario_free import DetectionSpec, FreeAgentSpec
 
@@ -317,6 +318,7 @@ class Scenario(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=
     free_agents: tuple[FreeAgentSpec, ...] = ()  # moving targets (messages/scenario_free.py)
     detection: DetectionSpec = DetectionSpec()
     follow: FollowSpec = FollowSpec()  # trailing a free agent (messages/scenario_follow.py)
+    geofence: GeofenceSpec = GeofenceSpec()  # keep-in and keep-out zones (messages/fence.py)
 
     def __post_init__(self) -> None:
         ids = [v.id for v in self.vehicles]

@@ -279,6 +279,7 @@ class Truth(msgspec.Struct, frozen=True, kw_only=True):
     crashes: tuple[Crash, ...] = ()
     timing: tuple[AgentTiming, ...] = ()  # per agent, about once a second (empty between)
     free_agents: tuple[TrueFreeAgent, ...] = ()  # every free agent of the scenario, in order
+    fence_violations: int = 0  # true body centres inside a keep-out zone, per physics sub-step
 
 
 MAX_CONTACTS_LISTED = 100

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from messages.fence import FENCE_MARGIN_CELLS, fence_problems
 from messages.scenario import Box, MapSpec, Scenario, ScenarioError, field_error
 from messages.scenario_free import FreeAgentSpec
 
@@ -95,6 +96,21 @@ def scenario_problems(
                 )
     problems += _target_problems(scenario, inflation_m, [v.id for v in fleet])
     problems += _free_agent_problems(scenario)
+    if scenario.geofence.active:  # messages/fence.py: the polygons, then the points
+        clearance_m = inflation_m + FENCE_MARGIN_CELLS * scenario.map.cell_m
+        points = [
+            (f"vehicles[{i}]", f"vehicle {v.id}'s start", v.x_m, v.y_m) for i, v in enumerate(fleet)
+        ]
+        points += [
+            (f"targets[{i}]", f"target {t.id}", t.x_m, t.y_m)
+            for i, t in enumerate(scenario.targets)
+        ]
+        problems += [
+            Problem(path, reason)
+            for path, reason in fence_problems(
+                scenario.geofence, scenario.map.width_m, scenario.map.height_m, points, clearance_m
+            )
+        ]
     problems += [
         Problem(f"faults[{index}].vehicle", f"names vehicle {fault.vehicle}, {_left_out(count)}")
         for index, fault in enumerate(scenario.faults)

@@ -12,6 +12,7 @@ import numpy as np
 
 from agent.config import agent_config
 from agent.factory import make_agent
+from agent.planning.fence import fenced_grid
 from agent.planning.grid import scenario_grid
 from central.assignment.slots import slot_spacing_m
 from central.config import central_config
@@ -40,7 +41,9 @@ class BatchRun:
         self.sim = SimNode(scenario, sim_config(scenario), keys, rng, free_seed=seed)
         config = agent_config(scenario)
         inflation_m = scenario.vehicle.body_radius_m + config.inflation_margin_m
-        costs = PlannerCosts(scenario_grid(scenario.map, inflation_m))
+        costs = PlannerCosts(
+            fenced_grid(scenario_grid(scenario.map, inflation_m), scenario.geofence, inflation_m)
+        )
         central = central_config(scenario)
         self.central = CentralNode(
             central,

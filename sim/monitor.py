@@ -3,7 +3,8 @@
 Fed with Truth, VehicleState and Assignment messages; judges with ground truth: a target is
 reached when the unit assigned to it says it has arrived and is truly within reach_radius_m.
 A run succeeds when every target is reached and no body touched another body, an obstacle or
-the map's edge (the sim's true contacts, checked at every physics sub-step).
+the map's edge (the sim's true contacts, checked at every physics sub-step), and no body
+centre entered a keep-out zone of the geofence (the sim's `fence_violations`, sim/fence.py).
 """
 
 from __future__ import annotations
@@ -371,10 +372,12 @@ class RunMonitor:
 
     @property
     def safe(self) -> bool:
-        """No contact of any kind so far: vehicle-vehicle, vehicle-obstacle, map edge; and no
-        quadrotor crashed."""
+        """No contact of any kind so far: vehicle-vehicle, vehicle-obstacle, map edge; no
+        quadrotor crashed; no true position inside a keep-out zone (the sim's count)."""
         collisions = self.truth.collisions if self.truth else 0
-        return self.vehicle_contact_count == 0 and collisions == 0 and not self.crashes
+        fenced = self.truth.fence_violations if self.truth else 0
+        no_contact = self.vehicle_contact_count == 0 and collisions == 0
+        return no_contact and not self.crashes and not fenced
 
     @property
     def success(self) -> bool:
@@ -431,6 +434,7 @@ class RunMonitor:
             "vehicle_contacts": self.vehicle_contacts,
             "vehicle_contact_count": self.vehicle_contact_count,
             "crashes": self.crashes,
+            "fence_violations": self.truth.fence_violations if self.truth else 0,
             "targets": [
                 vars(t)
                 | {"truth_at_appearance": {str(k): v for k, v in t.truth_at_appearance.items()}}

@@ -38,6 +38,7 @@ from messages.sim import (
 from sim.config import SimConfig
 from sim.contacts import ContactEpisode, ContactTracker
 from sim.faults import FaultSchedule
+from sim.fence import FenceJudge
 from sim.free_agents import FreeAgents
 from sim.quad_vehicle import (
     QuadFaults,
@@ -110,6 +111,7 @@ class SimNode:
             body_radius_m=vp.body_radius_m,
         )
         self.world = World(self.scenario.map)
+        self.fence = FenceJudge(self.scenario.geofence)  # keep-out violations (sim/fence.py)
         self.free = FreeAgents.of(self.scenario, self.free_seed)  # issue 12's moving targets
         self.stamper = Stamper("sim/0")
         self.dt_ns = int(round(self.config.dt_s * NS))
@@ -257,6 +259,7 @@ class SimNode:
                 positions[row] = track[_at(fraction, len(track))]
             at_s = now_s + fraction * self.config.dt_s
             self.new_contacts += self.contacts.observe(at_s, ids, positions, radii, half_heights)
+            self.fence.observe(at_s, ids, positions)
 
     def _step_quad(self, quad: SimQuad, now_s: float) -> np.ndarray:
         """One tick of a quadrotor: the model and its IMU, obstacle contacts and crashes;
@@ -435,6 +438,7 @@ class SimNode:
             crashes=tuple(self.crashes),
             timing=self.timing,
             free_agents=self.free.truth(self.time_s),
+            fence_violations=self.fence.violations,
         )
 
     def _sensors(self, vehicle: SimVehicle, key: str, now: int) -> Sensors:

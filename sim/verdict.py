@@ -8,7 +8,8 @@ reach_radius_m` for one unit; for k units, who meet on the corners of a ring aro
 (RING_WIDENINGS[-1] x the ring's circumradius). A target for named vehicles counts only
 those. With central's return_to_base, the run is complete when, besides, every vehicle that
 reached a target stands truly within reach radius of its start, at rest (and a quadrotor on
-the ground). Safe: no contact of any kind and no crash, as the sim counted them.
+the ground). Safe: no contact of any kind, no crash and no true position inside a keep-out
+zone of the geofence (sim/fence.py), as the sim counted them.
 
 The launcher (sim/launcher.py) ends the run and sets its exit code from the verdict file the
 sim writes (`swarm sim --verdict FILE`), not from what it hears on the bus.
@@ -118,7 +119,8 @@ class Referee:
         truth = self.truth
         if truth is None:
             return True
-        return truth.collisions == 0 and truth.vehicle_contact_count == 0 and not truth.crashes
+        no_contact = truth.collisions == 0 and truth.vehicle_contact_count == 0
+        return no_contact and not truth.crashes and truth.fence_violations == 0
 
     @property
     def timed_out(self) -> bool:
@@ -141,6 +143,7 @@ class Referee:
             "reached": len(self.reached()),
             "targets": len(self.targets),
             "safe": self.safe,
+            "fence_violations": self.truth.fence_violations if self.truth else 0,
             "spotted_s": dict(self.spotting.spotted_s),
             "per_target": {
                 t: {

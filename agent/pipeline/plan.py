@@ -15,14 +15,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from agent.planning.astar import PlanStatus, WorldPath, plan_path
+from agent.planning.fence import fenced_grid
 from agent.planning.grid import OccupancyGrid, scenario_grid
 from agent.planning.incremental import IncrementalPlanner
 from messages.scenario import Scenario
 
 
 def build_grid(scenario: Scenario, inflation_radius_m: float) -> OccupancyGrid:
-    """The agent's prior map: the scenario's known obstacles, inflated."""
-    return scenario_grid(scenario.map, inflation_radius_m)
+    """The agent's prior map: the scenario's known obstacles and its geofence (the keep-in's
+    outside, the keep-out zones: agent/planning/fence.py), inflated."""
+    open_grid = scenario_grid(scenario.map, inflation_radius_m)
+    return fenced_grid(open_grid, scenario.geofence, inflation_radius_m)
 
 
 @dataclass(frozen=True)
