@@ -19,6 +19,7 @@ from messages.admission import CommandGate, Refusal, off_map, stamp_problem
 from messages.central import BidRequest
 from messages.codec import Rejections
 from messages.command import Follow, FollowRoute, GoTo, Hold, Land, Patrol, Release
+from messages.fence import Geofence, fence_problems
 from messages.keys import Keys
 from messages.scenario import MapSpec
 from messages.sim import CameraFrame, Sensors
@@ -80,6 +81,10 @@ class AgentInbound:
                         if found:
                             return "off_map", found
                 return self._stamp(message.capture_ns, clock_ns)
+            case Geofence():  # a polygon not simple or off this map: the fence is not applied
+                world = self.world
+                bad = fence_problems(message.fence, world.width_m, world.height_m, (), 0.0)
+                return ("invalid", f"{bad[0][0]}: {bad[0][1]}") if bad else None
         return None
 
     def _command(
@@ -125,4 +130,6 @@ class AgentInbound:
                 return self.keys.intent(message.vehicle_id)
             case CameraFrame():
                 return self.keys.camera
+            case Geofence():
+                return self.keys.geofence
         return self.keys.command(self.vehicle_id)

@@ -13,6 +13,7 @@ import dataclasses
 from operator import attrgetter
 from typing import Any
 
+import msgspec
 import numpy as np
 
 from agent.avoidance import Drca, Neighbour, NoAvoidance
@@ -40,11 +41,11 @@ from agent.reports import Before, Outbox
 from agent.sightings import forward_sightings
 from messages.central import BidRequest
 from messages.command import Follow, FollowRoute, GoTo, Hold, Land, Patrol, Release
-from messages.fence import GeofenceSpec
+from messages.fence import Geofence, GeofenceSpec
 from messages.keys import Keys
 from messages.scenario import Scenario, find_vehicle
 from messages.sim import Actuation, CameraFrame, Sensors
-from messages.vehicle import Bid, Intent, Mode
+from messages.vehicle import Bid, Intent, Mode, VehicleState
 
 # A neighbour whose Intent puts it higher than this (m, world z) flies above a ground robot's
 # 10 cm body with a quadrotor's rotor span of room to spare: not a conflict in the plane.
@@ -76,6 +77,7 @@ class AgentNode:
         self.estimation = Estimation((start.x_m, start.y_m, start.yaw_rad), params)
         self.planning = MapAndPlan(scenario, vp.body_radius_m + config.inflation_margin_m)
         self.fence = self._fence_guard(scenario.geofence)  # the keep-in watch
+        self.fence_version = 0  # central's run-time Geofence applied (0: the scenario's)
         self.tracking = Tracking(config.pursuit)
         # The trailing law's wheel limit: the pure pursuit's cruise (0.35 of the motors' 0.45 m/s
         # by default), not the motors' top speed: a wheel asked for what its motor gives only at
@@ -151,6 +153,8 @@ class AgentNode:
                     self._command(message)
                 case BidRequest():
                     out.append(self._bid(message))
+                case Geofence() if message.version > self.fence_version:
+                    self._set_fence(message)
         estimates = [self._estimate_and_map(reading) for reading in sensors]
         out += forward_sightings(self.outbox.stamper, self.keys, self.vehicle_id, sensors)
         actuation = None
@@ -159,9 +163,10 @@ class AgentNode:
             out += self._intent(sensors[-1].header.stamp_ns, estimates[-1], before.mode)
         avoiding = (self.avoidance.last.stuck, self.avoidance.last.conflicts)
         health = self.diagnosis.health
-        out += self.outbox.reports(
+        reports = self.outbox.reports(
             before, self.mission, self.estimation, self.tracking, health, avoiding, self.deadlines
         )
+        out += [(key, self._with_fence(message)) for key, message in reports]
         # The actuation last, after the Intent and the reports: the neighbours hear them before
         # the next tick, and in lockstep the sim's barrier to central follows the actuation, so
         # central has every report of this tick when the barrier reaches it (one router keeps
@@ -287,6 +292,23 @@ class AgentNode:
         ]
 
     # -- the mission -----------------------------------------------------------------------
+    def _set_fence(self, message: Geofence) -> None:
+        """Central's new geofence: the map and the keep-in watch again, and a leg under way
+        (or a way back) planned afresh on them."""
+        self.fence_version = message.version
+        returning = self.fence.returning
+        self.planning.set_fence(message.fence)
+        self.fence = self._fence_guard(message.fence)
+        going = self.mission.mode in (Mode.GOING, Mode.BLOCKED)
+        if returning or (going and self.mission.goal_xy is not None):
+            self._back_inside()  # a fresh plan; outside the new keep-in, the next tick sees it
+
+    def _with_fence(self, message: Any) -> Any:
+        """A VehicleState carries the Geofence version applied (central's acknowledgement)."""
+        if isinstance(message, VehicleState) and self.fence_version:
+            return msgspec.structs.replace(message, fence_version=self.fence_version)
+        return message
+
     def _back_inside(self) -> None:
         """The way back inside the keep-in is done: go on with the task."""
         self.fence.back()

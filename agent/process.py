@@ -29,6 +29,7 @@ from agent.lazy_imports import defer_filterpy_stats
 from agent.links.sim_link import SimLink
 from messages.central import BidRequest
 from messages.command import Command
+from messages.fence import Geofence
 from messages.keys import Keys
 from messages.sim import Actuation, CameraFrame, Sensors
 from messages.transport import (
@@ -296,6 +297,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     shell.subscribe(keys.camera, CameraFrame)
     shell.subscribe(keys.command(args.vehicle_id), Command)
     shell.subscribe(keys.bid_request, BidRequest)
+    shell.subscribe(keys.geofence, Geofence)  # central's run-time fence (swarm fence)
     shell.subscribe(keys.intent_all, Intent)  # every neighbour, for collision avoidance
     central_changes: queue.SimpleQueue[bool] = queue.SimpleQueue()
     shell.watch_alive(keys.alive_all("central"), lambda _key, up: central_changes.put(up))

@@ -16,6 +16,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {  # name -> ("module[:function]", hel
     "mode": ("central.mode_cli", "switch central's coordination mode at run time"),
     "goto": ("central.goto_cli", "send one vehicle to a point at run time"),
     "target": ("central.target_cli", "add or remove a target at run time"),
+    "fence": ("central.fence_cli", "set or clear the geofence (keep-in, keep-out) at run time"),
     "hold": ("central.order_cli:hold", "stop vehicles where they are; they keep their task"),
     "land": ("central.order_cli:land", "land vehicles; their targets go to the others"),
     "resume": ("central.order_cli:resume", "let held vehicles go on with their task"),

@@ -15,6 +15,7 @@ rounds (central/rounds.py), decisions (central/decide.py), commands and their ac
 from __future__ import annotations
 
 import logging
+import math
 from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
@@ -26,6 +27,7 @@ from central.allocate import euclidean_matrix
 from central.commands import Commands, Out
 from central.config import CentralConfig
 from central.decide import Decider, DecideSettings
+from central.fence_desk import FenceDesk
 from central.follow_policy import FollowPolicy
 from central.health_policy import HealthPolicy
 from central.homing import Homing
@@ -46,6 +48,7 @@ from central.stall import StallWatch
 from central.surveillance.policy import SurveillancePolicy
 from messages.central import AddTarget, CentralStatus, SetMode
 from messages.command import Land, Release
+from messages.fence import SetGeofence
 from messages.header import Stamper
 from messages.keys import Keys
 from messages.operator import RemoveTarget, VehicleOrder
@@ -78,6 +81,7 @@ class CentralNode:
         approach: Callable[[Point, Point], Point] | None = None,
         follow: FollowPolicy | None = None,
         surveillance: SurveillancePolicy | None = None,
+        map_size_m: tuple[float, float] = (math.inf, math.inf),
     ) -> None:
         self.config, self.keys = config, keys
         self.follow = follow  # free agents: tracks and followers (central/follow_policy.py)
@@ -121,6 +125,7 @@ class CentralNode:
         self.operator = OperatorDesk(  # central/operator.py
             self.board.vehicles, self.board.targets, hooks, frozenset(self.target_specs)
         )
+        self.fence = FenceDesk(keys, self.stamper, *map_size_m)  # `swarm fence`
         self.patrols = (  # [central] surveillance: central/patrols.py
             Patrols(
                 surveillance,
@@ -218,6 +223,8 @@ class CentralNode:
                 out = self.operator.order(now_s, message, board.sim_ns)
                 board.dirty = True
                 return out + self.tick(now_s)
+            case SetGeofence():
+                self.fence.set(message, self.operator, board.vehicles, board.sim_ns)
             case SetMode():
                 _LOG.info(
                     "mode %s, objective %s (was %s, %s)",
@@ -309,6 +316,7 @@ class CentralNode:
         if self.patrols is not None:
             out += self.patrols.step(now_s)
         out += self.commands.resend(now_s)
+        out += self.fence.send(now_s, self.board.sim_ns, self.board.vehicles)
         return out
 
     def _resynchronise(self, now_s: float) -> Out:
@@ -468,4 +476,6 @@ class CentralNode:
             self.operator.log,
         )
         reaction = self.follow.reaction if self.follow is not None else ""
-        return msgspec.structs.replace(status, reaction=reaction)
+        return msgspec.structs.replace(
+            status, reaction=reaction, fence_version=self.fence.version
+        )

@@ -107,6 +107,11 @@ class OperatorDesk:
         self._apply(message.header, f"{message.action} {named}", sim_ns, act)
         return out
 
+    def request(self, header: Header, what: str, sim_ns: int, action: Callable[[], Any]) -> bool:
+        """Another desk's request (the geofence's): applied once, logged and listed like
+        these; `action` raises Refused to refuse it. True when it was applied."""
+        return self._apply(header, what, sim_ns, action)
+
     def _apply(self, header: Header, what: str, sim_ns: int, action: Callable[[], Any]) -> bool:
         """Run `action` once per request (seq > 0 names it), log and list the outcome."""
         request = (header.sender, header.seq)

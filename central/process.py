@@ -31,6 +31,7 @@ from central.pacer import Pacer
 from central.patrols import surveillance_policy
 from central.watchdog import SilenceWatch
 from messages.central import AddTarget, CentralStatus, SetMode
+from messages.fence import SetGeofence
 from messages.keys import Keys, id_from_key
 from messages.operator import RemoveTarget, VehicleOrder
 from messages.scenario import Scenario, largest_body_radius_m
@@ -117,6 +118,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
         approach=costs.approach_point,
         follow=follow_policy(scenario, central_config(scenario).reaction, costs.grid),
         surveillance=surveillance_policy(config, costs),
+        map_size_m=(scenario.map.width_m, scenario.map.height_m),
     )
     journal = open_journal(node, args.state_dir)
     lock = threading.Lock()  # the status queryable reads the node from Zenoh's thread
@@ -149,6 +151,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     shell.subscribe(keys.central_targets, AddTarget)
     shell.subscribe(keys.central_remove_target, RemoveTarget)
     shell.subscribe(keys.central_orders, VehicleOrder)
+    shell.subscribe(keys.central_fence, SetGeofence)  # swarm fence
     shell.watch_alive(keys.alive_all("agent"), on_alive)
     shell.serve(keys.central_status, status)
     shell.subscribe(keys.tick_barrier, TickBarrier)

@@ -150,6 +150,7 @@ def build_status(
                 health=record.health,
                 last_seen_ns=state.header.stamp_ns if state else 0,
                 operator=withheld.get(record.vehicle_id, ""),
+                fence_version=state.fence_version if state else 0,
             )
         )
     entries = tuple(

@@ -121,6 +121,7 @@ class VehicleEntry(msgspec.Struct, frozen=True, kw_only=True):
     latency_p50_ms: float = 0.0  # reading to actuation, wall ms (the agent's Health)
     latency_p99_ms: float = 0.0
     link_silent_s: float = 0.0  # wall s without a newer state while the sim ticks (0: fine)
+    fence_version: int = 0  # the run-time Geofence version its state acknowledges (0: none)
 
 
 class TargetEntry(msgspec.Struct, frozen=True, kw_only=True):
@@ -151,3 +152,4 @@ class CentralStatus(msgspec.Struct, frozen=True, kw_only=True):
     warnings: tuple[str, ...] = ()  # the newest operator warnings, oldest first
     operator_log: tuple[OperatorRecord, ...] = ()  # the newest operator requests, oldest first
     sim_silent_s: float = 0.0  # wall s since the sim's clock last ticked, when over its bound
+    fence_version: int = 0  # central's run-time Geofence in force (0: the scenario's)

@@ -21,7 +21,8 @@ from typing import Annotated
 
 import msgspec
 
-from messages.bounds import Metres, Point2
+from messages.bounds import COUNTER_MAX, Metres, Point2
+from messages.header import Header
 
 Polygon = Sequence[tuple[float, float]]
 GEOFENCE_BREACH = "geofence_breach"  # the agent's fault code while outside the keep-in
@@ -65,6 +66,24 @@ class GeofenceSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fie
             if zone.covers(x_m, y_m, z_m):
                 return index
         return None
+
+
+class SetGeofence(msgspec.Struct, frozen=True, kw_only=True):
+    """The operator sets the fleet's geofence at run time (`swarm fence`): it replaces the
+    one in force (the scenario's, or the last set); an empty one clears it."""
+
+    header: Header
+    fence: GeofenceSpec
+
+
+class Geofence(msgspec.Struct, frozen=True, kw_only=True):
+    """Central's geofence in force, for every agent: version counts the operator's changes
+    (1 the first); an agent applies a newer one and reports its version in VehicleState
+    (fence_version), which central's status lists per vehicle. Sent again until all ack."""
+
+    header: Header
+    version: Annotated[int, msgspec.Meta(ge=1, le=COUNTER_MAX)]
+    fence: GeofenceSpec
 
 
 def point_in_polygon(x_m: float, y_m: float, polygon: Polygon) -> bool:
@@ -129,14 +148,12 @@ def _segments_cross(
 
 def polygon_problem(polygon: Polygon) -> str | None:
     """Why the polygon cannot be a fence (None: it can): fewer than 3 vertices, a
-    non-finite vertex, no area, or two edges that cross or touch (not simple)."""
+    non-finite vertex, two edges that cross or touch (not simple), or no area."""
     count = len(polygon)
     if count < 3:
         return f"a polygon needs at least 3 vertices, it has {count}"
     if not all(math.isfinite(v) for point in polygon for v in point):
         return "a vertex is not finite"
-    if abs(signed_area_m2(polygon)) < 1e-9:
-        return "the polygon has no area"
     edges = [(polygon[k], polygon[(k + 1) % count]) for k in range(count)]
     for i in range(count):
         for j in range(i + 1, count):
@@ -144,6 +161,8 @@ def polygon_problem(polygon: Polygon) -> str | None:
                 continue  # neighbours share their vertex
             if _segments_cross(*edges[i], *edges[j]):
                 return f"edges {i} and {j} cross: the polygon is not simple"
+    if abs(signed_area_m2(polygon)) < 1e-9:
+        return "the polygon has no area"
     return None
 
 

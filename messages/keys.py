@@ -159,6 +159,16 @@ class Keys:
         return f"{self.root}/central/orders"
 
     @property
+    def central_fence(self) -> str:
+        """Operator -> central: SetGeofence (`swarm fence`)."""
+        return f"{self.root}/central/fence"
+
+    @property
+    def geofence(self) -> str:
+        """Central -> every agent: the Geofence in force, with its version."""
+        return f"{self.root}/central/geofence"
+
+    @property
     def central_status(self) -> str:
         """Queryable of central: a CentralStatus."""
         return f"{self.root}/central/status"

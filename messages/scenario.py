@@ -446,11 +446,12 @@ def _line_of(text: str, path: str) -> int | None:
         if token.startswith("["):
             continue
         index_match = re.search(re.escape(token) + r"\[(\d+)\]", path)
-        if index_match and f"[[{token}]]" in text:
+        header = re.compile(rf"^\s*\[\[\s*([\w.]*\.)?{re.escape(token)}\s*\]\]")  # [[a.token]]
+        if index_match and any(header.match(line) for line in lines):
             wanted = int(index_match.group(1))
             seen = -1
             for number in range(position, len(lines)):
-                if lines[number].strip().startswith(f"[[{token}]]"):
+                if header.match(lines[number]):
                     seen += 1
                     if seen == wanted:
                         position, found = number, number + 1

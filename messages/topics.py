@@ -24,6 +24,7 @@ from typing import Any, get_args
 from messages.central import AddTarget, Assignment, BidRequest, CentralStatus, SetMode
 from messages.command import Command
 from messages.diag import Diagnostics
+from messages.fence import Geofence, SetGeofence
 from messages.keys import ROLES
 from messages.operator import RemoveTarget, VehicleOrder
 from messages.sightings import Sightings
@@ -203,6 +204,8 @@ TOPICS: tuple[Topic, ...] = (
     Topic("central/targets", AddTarget, Kind.PUBSUB, ("operator",), ("central",)),
     Topic("central/targets/remove", RemoveTarget, Kind.PUBSUB, ("operator",), ("central",)),
     Topic("central/orders", VehicleOrder, Kind.PUBSUB, ("operator",), ("central",)),
+    Topic("central/fence", SetGeofence, Kind.PUBSUB, ("operator",), ("central",)),
+    Topic("central/geofence", Geofence, Kind.PUBSUB, ("central",), ("agent", "operator")),
     Topic("central/status", CentralStatus, Kind.QUERYABLE, ("central",), ("operator",)),
     Topic("alive/{role}/{id}", bytes, Kind.LIVELINESS, ("router", *ALL_CLIENTS), ALL_CLIENTS,
           own_publish=True),

@@ -55,6 +55,7 @@ class VehicleState(msgspec.Struct, frozen=True, kw_only=True):
         `[agent.avoidance] stuck_after_s` (a deadlock: the next tie-break gives way to it).
     avoiding: the neighbours it is in conflict with now (collision avoidance active).
     z_m, carrot_z_m: a quadrotor's height and its carrot's (m, world z); 0 on the ground.
+    fence_version: the version of central's run-time Geofence it applied (0: the scenario's).
     """
 
     header: Header
@@ -77,6 +78,7 @@ class VehicleState(msgspec.Struct, frozen=True, kw_only=True):
     avoiding: tuple[VehicleId, ...] = ()
     z_m: Metres = 0.0
     carrot_z_m: Metres = 0.0
+    fence_version: Annotated[int, msgspec.Meta(ge=0, le=COUNTER_MAX)] = 0  # Geofence applied
 
 
 class Intent(msgspec.Struct, frozen=True, kw_only=True):

@@ -22,6 +22,7 @@ from central.node import CentralNode
 from central.patrols import surveillance_policy
 from messages.central import Assignment, BidRequest
 from messages.command import Follow, FollowRoute, GoTo, Hold, Land, Patrol, Release
+from messages.fence import Geofence
 from messages.keys import Keys
 from messages.scenario import Scenario, largest_body_radius_m
 from messages.sightings import Sightings
@@ -56,6 +57,7 @@ class BatchRun:
             approach=costs.approach_point,
             follow=follow_policy(scenario, central_config(scenario).reaction, costs.grid),
             surveillance=surveillance_policy(central, costs),
+            map_size_m=(scenario.map.width_m, scenario.map.height_m),
         )
         self.agents = {v.id: make_agent(v.id, scenario, config, keys) for v in scenario.vehicles}
         self.monitor = RunMonitor(scenario)
@@ -109,5 +111,8 @@ class BatchRun:
                 case Health():
                     self.monitor.feed(message)
                     self._deliver(self.central.handle(now_s, message))
+                case Geofence():
+                    for inbox in self.inboxes.values():
+                        inbox.append(message)
                 case Truth() | Assignment() | PathPlan():
                     self.monitor.feed(message)

@@ -111,8 +111,15 @@ class Reporter:
             f"targets reached{_spotted(monitor.spotting)} "
             f"in {monitor.sim_time_s:.1f} s of sim time "
             f"({late} late ticks, {summary['collisions']} obstacle contacts, "
-            f"{summary['vehicle_contact_count']} vehicle contacts)"
+            f"{summary['vehicle_contact_count']} vehicle contacts{_fenced(monitor, summary)})"
         )
+
+
+def _fenced(monitor: RunMonitor, summary: dict[str, Any]) -> str:
+    """The true positions inside a keep-out zone, for a scenario that has one (sim/fence.py)."""
+    if not monitor.scenario.geofence.keep_out:
+        return ""
+    return f", {summary['fence_violations']} fence violations"
 
 
 def _spotted(spotting: SpottingJudge) -> str:

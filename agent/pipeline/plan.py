@@ -15,10 +15,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from agent.planning.astar import PlanStatus, WorldPath, plan_path
-from agent.planning.fence import fenced_grid
-from agent.planning.grid import OccupancyGrid, scenario_grid
+from agent.planning.fence import fenced_grid, ground_fence_cells
+from agent.planning.grid import OccupancyGrid, inflate_obstacles, scenario_grid
 from agent.planning.incremental import IncrementalPlanner
-from messages.scenario import Scenario
+from messages.fence import GeofenceSpec
+from messages.scenario import MapSpec, Scenario
 
 
 def build_grid(scenario: Scenario, inflation_radius_m: float) -> OccupancyGrid:
@@ -53,6 +54,8 @@ class MapAndPlan:
     def __init__(self, scenario: Scenario, inflation_m: float) -> None:
         self.inflation_m = inflation_m
         self.grid = build_grid(scenario, inflation_m)
+        self.world: MapSpec = scenario.map
+        self.fence = scenario.geofence
         self.replanner: IncrementalPlanner | None = None
         self.replans = 0
 
@@ -74,6 +77,18 @@ class MapAndPlan:
             goal_cell = self.grid.spec.world_to_cell(*goal_xy)
             self.replanner = IncrementalPlanner(self.grid.inflated, goal_cell)
         return path
+
+    def set_fence(self, fence: GeofenceSpec) -> None:
+        """A new geofence (central's, at run time): the map again from the known obstacles,
+        the new fence and the range hits found so far (those inside the old fence's cells are
+        lost with them). The replanner is dropped: the caller plans afresh."""
+        prior = scenario_grid(self.world, self.inflation_m).blocked
+        old = ground_fence_cells(self.grid.spec, self.fence)
+        hits = self.grid.blocked & ~prior & ~old
+        blocked = prior | ground_fence_cells(self.grid.spec, fence) | hits
+        inflated = inflate_obstacles(blocked, self.inflation_m, self.grid.spec.cell_m)
+        self.grid = OccupancyGrid(spec=self.grid.spec, blocked=blocked, inflated=inflated)
+        self.fence, self.replanner = fence, None
 
     def warm_up(self, xy: tuple[float, float]) -> None:
         """Run every compiled planner once (numba compiles on first use, or loads its cache)."""

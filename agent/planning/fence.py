@@ -90,12 +90,18 @@ def nearest_free_cell(free: np.ndarray, cell: tuple[int, int]) -> tuple[int, int
     return int(rows[best]), int(cols[best])
 
 
+def ground_fence_cells(spec: GridSpec, fence: GeofenceSpec) -> np.ndarray:
+    """fence_cells of the keep-in and of the keep-out zones that reach the ground (z_min_m
+    <= 0: a ground robot, z = 0, is in their band)."""
+    zones = [z.polygon_m for z in fence.keep_out if z.z_min_m <= 0.0]
+    return fence_cells(spec, fence.keep_in_m, zones)
+
+
 def fenced_grid(grid: OccupancyGrid, fence: GeofenceSpec, inflation_m: float) -> OccupancyGrid:
     """The grid with the fence's cells (the keep-in's outside, keep-out zones that reach the
     ground) marked as obstacles before inflation; the grid itself when there is no fence."""
     if not fence.active:
         return grid
-    zones = [z.polygon_m for z in fence.keep_out if z.z_min_m <= 0.0]
-    blocked = grid.blocked | fence_cells(grid.spec, fence.keep_in_m, zones)
+    blocked = grid.blocked | ground_fence_cells(grid.spec, fence)
     inflated = inflate_obstacles(blocked, inflation_m, grid.spec.cell_m)
     return OccupancyGrid(spec=grid.spec, blocked=blocked, inflated=inflated)

@@ -36,6 +36,7 @@ def test_the_scenario_completes_without_any_contact(path: Path) -> None:
     assert monitor.complete, [(t["target_id"], t["reached_s"]) for t in summary["targets"]]
     assert summary["vehicle_contact_count"] == 0, summary["vehicle_contacts"]
     assert summary["collisions"] == 0
+    assert summary["fence_violations"] == 0  # no true position in a keep-out zone (geofence)
     assert monitor.success
     raised = [e for e in monitor.health_events if e["level"] != "ok"]
     assert raised == [], raised

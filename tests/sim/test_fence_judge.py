@@ -1,0 +1,35 @@
+"""The sim judges the geofence from its true state: a body centre inside a keep-out zone
+counts one violation per physics sub-step, and a run with any is not safe."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from messages.keys import Keys
+from messages.scenario import load_scenario
+from sim.config import sim_config
+from sim.node import SimNode
+from sim.verdict import Referee
+
+SCENARIO = Path(__file__).resolve().parents[2] / "sim" / "scenarios" / "geofence.toml"
+
+
+def test_a_body_centre_in_a_keep_out_zone_is_a_violation_at_every_substep() -> None:
+    scenario, _ = load_scenario(SCENARIO)
+    config = sim_config(scenario)
+    sim = SimNode(scenario, config, Keys("fence"), np.random.default_rng(0))
+    referee = Referee(scenario)
+    sim.advance({})
+    referee.observe(sim.truth())
+    assert sim.truth().fence_violations == 0 and referee.safe
+    vehicle = sim.vehicles[1]
+    vehicle.state = replace(vehicle.state, x_m=3.5, y_m=2.2)  # the diamond's centre
+    sim.advance({})
+    truth = sim.truth()
+    assert truth.fence_violations == config.physics_substeps  # standing still: every sub-step
+    referee.observe(truth)
+    assert not referee.safe and referee.verdict()["fence_violations"] == truth.fence_violations
+    assert sim.fence.first[0][1:] == (1, 0)  # vehicle 1, zone 0
