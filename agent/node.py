@@ -190,8 +190,7 @@ class AgentNode:
         now_s = reading.header.stamp_ns / NS
         fence = self.fence.step(estimate.x_m, estimate.y_m, now_s, self.planning.grid)
         if fence.way_back is not None:  # outside the keep-in: hold, then come back
-            self.tracking.follow(fence.way_back.points_xy, self.fence.is_clear, now_s, None)
-            self.outbox.new_path = True
+            self._follow_way_back(fence.way_back)
         elif fence.outside and not self.fence.returning:
             self.tracking.stop()  # no way back found yet: hold
         going = self.mission.mode in MOVING or self.fence.returning
@@ -300,8 +299,20 @@ class AgentNode:
         self.planning.set_fence(message.fence)
         self.fence = self._fence_guard(message.fence)
         going = self.mission.mode in (Mode.GOING, Mode.BLOCKED)
-        if returning or (going and self.mission.goal_xy is not None):
-            self._back_inside()  # a fresh plan; outside the new keep-in, the next tick sees it
+        if returning:  # on its way back: to the nearest free point of the new map instead
+            path = self.fence.way_back(self.estimation.position_xy, self.planning.grid)
+            if path is not None:
+                self.fence.returning = True
+                self._follow_way_back(path)
+            else:
+                self._back_inside()
+        elif going and self.mission.goal_xy is not None:
+            self._back_inside()  # the leg planned afresh on the new map
+
+    def _follow_way_back(self, path: WorldPath) -> None:
+        now_s = (self.estimation.last_stamp_ns or 0) / NS
+        self.tracking.follow(path.points_xy, self.fence.is_clear, now_s, None)
+        self.outbox.new_path = True
 
     def _with_fence(self, message: Any) -> Any:
         """A VehicleState carries the Geofence version applied (central's acknowledgement)."""

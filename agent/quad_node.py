@@ -47,6 +47,7 @@ from agent.pipeline.avoid import MIN_HORIZON_S, neighbour_from
 from agent.pipeline.quad_estimate import QuadEstimation, own_quad_fixes
 from agent.planning.astar import PlanStatus
 from agent.planning.astar3d import VoxelPlanner, WorldPath3D
+from agent.planning.fence import fenced_voxel_grid
 from agent.planning.flight_plan import FlightMapParams, FlightPlanner
 from agent.planning.flight_replan import remaining_path
 from agent.quad_reports import Flying, QuadOutbox, vec3
@@ -111,6 +112,11 @@ class QuadAgentNode:
             cruise_m=flight.cruise_altitude_m,
         )
         self.planner = FlightPlanner.for_map(scenario.map, self.map_params)
+        if scenario.geofence.active:  # keep-out zones in their height bands (planning/fence.py)
+            fenced = fenced_voxel_grid(
+                self.planner.grid, scenario.geofence, self.map_params.clearance_m
+            )
+            self.planner = FlightPlanner(fenced, self.map_params, self.planner.known)
         self.replans = 0  # legs planned again because range returns blocked them
         self.carrot_params = Carrot3DParams(
             max_speed_mps=flight.max_speed_mps,

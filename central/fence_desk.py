@@ -75,7 +75,10 @@ class FenceDesk:
         problems += fence_problems(keep_out, self.width_m, self.height_m, points, 0.0)
         if problems:
             path, reason = problems[0]
-            raise Refused(f"{path.split('.x_m')[0]}: {reason}")
+            if path.startswith("geofence."):  # a polygon: name it as the operator gave it
+                where = path.removeprefix("geofence.").removesuffix(".polygon_m")
+                raise Refused(f"{where}: {reason}")
+            raise Refused(reason.split(": it must")[0])  # a vehicle inside a keep-out zone
 
     def send(self, now_s: float, sim_ns: int, vehicles: Mapping[int, VehicleRecord]) -> Out:
         """The Geofence, when it is new or due again for a live vehicle that lacks it."""

@@ -17,6 +17,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from agent.planning.grid import GridSpec, OccupancyGrid, inflate_obstacles
+from agent.planning.voxel import VoxelGrid, VoxelSpec, inflate_obstacles_3d, voxel_centres
 from messages.fence import GeofenceSpec
 
 Polygon = Sequence[tuple[float, float]]
@@ -105,3 +106,32 @@ def fenced_grid(grid: OccupancyGrid, fence: GeofenceSpec, inflation_m: float) ->
     blocked = grid.blocked | ground_fence_cells(grid.spec, fence)
     inflated = inflate_obstacles(blocked, inflation_m, grid.spec.cell_m)
     return OccupancyGrid(spec=grid.spec, blocked=blocked, inflated=inflated)
+
+
+def fence_voxels(spec: VoxelSpec, fence: GeofenceSpec) -> np.ndarray:
+    """Bool (nz, ny, nx): the voxels a quadrotor's fence blocks. The keep-in's outside at
+    every height; a keep-out zone's cells (polygon_cells, on the voxels' columns) in the voxel
+    layers that meet its band z_min_m..z_max_m (a layer spans its centre +- half a voxel)."""
+    blocked = np.zeros(spec.shape, dtype=bool)
+    if not fence.active:
+        return blocked
+    columns = GridSpec(spec.origin_x_m, spec.origin_y_m, spec.cell_m, spec.ny, spec.nx)
+    if fence.keep_in_m:
+        blocked[:, polygon_cells(columns, fence.keep_in_m, outside=True)] = True
+    _, _, zs = voxel_centres(spec)
+    half = spec.cell_m / 2.0
+    for zone in fence.keep_out:
+        layers = (zs + half >= zone.z_min_m) & (zs - half <= zone.z_max_m)
+        cells = polygon_cells(columns, zone.polygon_m)
+        blocked[layers] |= cells[np.newaxis, :, :]
+    return blocked
+
+
+def fenced_voxel_grid(grid: VoxelGrid, fence: GeofenceSpec, clearance_m: float) -> VoxelGrid:
+    """The voxel map with the fence's voxels marked before inflation (the grid itself when
+    there is no fence): a quadrotor plans round a keep-out zone, or over or under its band."""
+    if not fence.active:
+        return grid
+    blocked = grid.blocked | fence_voxels(grid.spec, fence)
+    inflated = inflate_obstacles_3d(blocked, clearance_m, grid.spec.cell_m)
+    return VoxelGrid(spec=grid.spec, blocked=blocked, inflated=inflated)

@@ -12,7 +12,8 @@ from matplotlib.path import Path as MplPath
 
 from agent.pipeline.geofence import FenceGuard
 from agent.planning.astar import PlanStatus, plan_path
-from agent.planning.fence import fenced_grid, polygon_cells
+from agent.planning.fence import fenced_grid, fenced_voxel_grid, polygon_cells
+from agent.planning.flight_plan import FlightMapParams, FlightPlanner
 from agent.planning.grid import GridSpec, scenario_grid
 from messages.fence import GEOFENCE_BREACH, GeofenceSpec, KeepOutZone
 from messages.scenario import MapSpec
@@ -65,7 +66,7 @@ def _fenced() -> tuple[GeofenceSpec, object]:
 def _samples(points_xy: np.ndarray, step_m: float) -> np.ndarray:
     out = [points_xy[:1]]
     for a, b in zip(points_xy[:-1], points_xy[1:], strict=True):
-        t = np.linspace(0.0, 1.0, max(2, math.ceil(np.hypot(*(b - a)) / step_m) + 1))[1:]
+        t = np.linspace(0.0, 1.0, max(2, math.ceil(float(np.linalg.norm(b - a)) / step_m) + 1))[1:]
         out.append(a + t[:, None] * (b - a))
     return np.concatenate(out)
 
@@ -111,3 +112,28 @@ def test_outside_the_keep_in_the_guard_plans_the_way_back_and_reports_the_breach
     assert abs(end[0] - 0.9) < 0.1 and 3.8 - end[1] <= INFLATION_M + 0.15
     again = guard.step(0.9, 4.0, 1.1, grid)  # type: ignore[arg-type]
     assert again.outside and again.way_back is None  # on its way: no new plan
+
+
+# A quadrotor's map (agent/config.py FlightConfig defaults; the OS4's 0.35 m body radius)
+FLIGHT = FlightMapParams(voxel_m=0.25, clearance_m=0.6, floor_m=0.6, ceiling_m=6.0, cruise_m=2.0)
+CITY = MapSpec(width_m=12.0, height_m=8.0)
+SQUARE = ((5.0, 2.0), (7.0, 2.0), (7.0, 6.0), (5.0, 6.0))  # across the line y = 4
+
+
+@pytest.mark.parametrize(("z_min_m", "z_max_m", "over"), [(-1e6, 1e6, False), (0.0, 1.0, True)])
+def test_a_quadrotor_plans_round_a_zone_or_over_its_band(
+    z_min_m: float, z_max_m: float, over: bool
+) -> None:
+    zone = KeepOutZone(polygon_m=SQUARE, z_min_m=z_min_m, z_max_m=z_max_m)
+    planner = FlightPlanner.for_map(CITY, FLIGHT)
+    fenced = fenced_voxel_grid(planner.grid, GeofenceSpec(keep_out=(zone,)), FLIGHT.clearance_m)
+    path = FlightPlanner(fenced, FLIGHT).leg((2.0, 4.0, 2.0), (10.0, 4.0, 2.0))
+    assert path.status is PlanStatus.OK
+    points = _samples(path.points_xyz, 0.01)  # the polyline, every 1 cm (x, y, z)
+    inside = MplPath(np.array(SQUARE)).contains_points(points[:, :2])
+    in_band = (points[:, 2] >= z_min_m) & (points[:, 2] <= z_max_m)
+    assert not (inside & in_band).any()
+    if over:  # the band ends 1 m below the cruise: the straight line at 2 m is free
+        assert path.length_m == pytest.approx(8.0, abs=0.01)
+    else:  # round the square: past a corner at least, 2 m off the line (Pythagoras)
+        assert path.length_m > 2 * math.hypot(4.0, 2.0)

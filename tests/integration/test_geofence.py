@@ -3,7 +3,7 @@ judged from the sim's true state (issue 13, item 4).
 
 sim/scenarios/geofence.toml: a keep-out diamond across vehicle 1's straight line to T1, inside a
 keep-in; here vehicle 2 is also kidnapped 0.65 m up at 1 s (the keep-in's top edge is 0.4 m
-above its start: it lands 0.25 m outside) and its target T2 appears at 12 s. While the swarm
+above its start: it lands 0.25 m outside) and its target T2 appears at 16 s. While the swarm
 runs, `swarm fence set` adds a second zone across vehicle 2's straight line to T2. What must
 show: both targets reached and the run a success; the sim counts 0 fence violations; no true
 position (trace.json: every tick) inside either zone, by matplotlib's Path, not our geometry;
@@ -14,6 +14,7 @@ breach in central's status warnings naming vehicle 2 at a point outside the keep
 from __future__ import annotations
 
 import json
+import math
 import re
 import subprocess
 import sys
@@ -38,6 +39,7 @@ NEW_ZONE = [(1.3, 2.9), (1.6, 2.9), (1.6, 3.8), (1.3, 3.8)]
 # wall time for the whole run: the swarm up's own bound in lockstep is 4 x the time limit
 # (60 s) + 60 s; the run itself takes about 25 s here
 RUN_WALL_S = 4 * 60 + 60
+T2_APPEARS_S = 16.0  # after the fences below are set and refused (about 5 s of sim time here)
 
 
 def _swarm(*args: str) -> subprocess.CompletedProcess[str]:
@@ -53,7 +55,7 @@ def test_keep_out_kept_kidnapped_vehicle_comes_back_and_a_new_zone_is_kept(
     processes: Processes, tmp_path: Path
 ) -> None:
     scenario = tmp_path / "geofence.toml"
-    text = SHIPPED.read_text().replace("appear_at_s = 6.0", "appear_at_s = 12.0")
+    text = SHIPPED.read_text().replace("appear_at_s = 6.0", f"appear_at_s = {T2_APPEARS_S}")
     scenario.write_text(text + KIDNAP)
     runs = tmp_path / "runs"
     up = processes.start(
@@ -62,13 +64,26 @@ def test_keep_out_kept_kidnapped_vehicle_comes_back_and_a_new_zone_is_kept(
     )  # fmt: skip
     found = wait_until(lambda: list(runs.glob("*/connection.json")), 120, "the run's folder")
     run_dir = found[0].parent  # type: ignore[index]
-    ready = lambda: _swarm("status", "--json", "--run", str(run_dir)).returncode == 0  # noqa: E731
-    wait_until(ready, 120, "central's status")
+
+    def placed() -> bool:  # central knows where both vehicles are (it checks a fence on them)
+        status = _swarm("status", "--json", "--run", str(run_dir))
+        rows = json.loads(status.stdout)["vehicles"] if status.returncode == 0 else []
+        return len([v for v in rows if v["alive"] and math.isfinite(v["x_m"])]) == 2
+
+    wait_until(placed, 120, "both vehicles in central's status")
     fence = ["--keep-in", *_vertices(KEEP_IN)]
     fence += ["--keep-out", *_vertices(DIAMOND), "--keep-out", *_vertices(NEW_ZONE)]
     result = _swarm("fence", "set", *fence, "--run", str(run_dir))
     assert result.returncode == 0, result.stdout + result.stderr
     assert "geofence version 1" in result.stdout and "[1, 2]" in result.stdout
+    # refused (exit code 2, central's reason): a zone round vehicle 2, which stays within
+    # x 0.85..1.0, y 3.4..4.1 until T2 appears (kidnapped up 0.65 m and back down)
+    around_2 = [(0.5, 3.0), (1.3, 3.0), (1.3, 4.3), (0.5, 4.3)]
+    refused = _swarm("fence", "set", "--keep-out", *_vertices(around_2), "--run", str(run_dir))
+    assert refused.returncode == 2, refused.stdout + refused.stderr
+    assert "central refused it: vehicle 2 at (" in refused.stderr
+    off = _swarm("fence", "set", "--keep-out", "6,1", "8,1", "6,2", "--run", str(run_dir))
+    assert off.returncode == 2 and "off the map" in off.stderr, off.stderr
 
     def breach() -> list[str]:
         status = _swarm("status", "--json", "--run", str(run_dir))
@@ -102,6 +117,6 @@ def test_keep_out_kept_kidnapped_vehicle_comes_back_and_a_new_zone_is_kept(
     # vehicle 2 went round the new zone, under its bottom edge (y = 2.9 m): above it, between
     # the zone's x, lies the zone itself (up to the keep-in's top); the straight line to T2
     # from anywhere it came back to (y > 3.3) never comes below y = 3.3
-    leg = track[(track[:, 0] >= 12.0) & (track[:, 0] <= t2["reached_s"])]
+    leg = track[(track[:, 0] >= T2_APPEARS_S) & (track[:, 0] <= t2["reached_s"])]
     under = leg[(leg[:, 1] >= 1.3) & (leg[:, 1] <= 1.6)]
     assert under.size and (under[:, 2] < 2.9).all()
