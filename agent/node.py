@@ -35,13 +35,11 @@ from agent.pipeline.geofence import FenceGuard
 from agent.pipeline.plan import MapAndPlan, MapInput
 from agent.pipeline.track import Tracking, TrackInput
 from agent.planning.astar import PlanStatus, WorldPath
-from agent.planning.fence import fenced_grid
-from agent.planning.grid import scenario_grid
 from agent.reports import Before, Outbox
 from agent.sightings import forward_sightings
 from messages.central import BidRequest
 from messages.command import Follow, FollowRoute, GoTo, Hold, Land, Patrol, Release
-from messages.fence import Geofence, GeofenceSpec
+from messages.fence import Geofence
 from messages.keys import Keys
 from messages.scenario import Scenario, find_vehicle
 from messages.sim import Actuation, CameraFrame, Sensors
@@ -76,7 +74,7 @@ class AgentNode:
         params = ekf_params(vp, config.wheel_speed_std_radps, config.camera_std_m)
         self.estimation = Estimation((start.x_m, start.y_m, start.yaw_rad), params)
         self.planning = MapAndPlan(scenario, vp.body_radius_m + config.inflation_margin_m)
-        self.fence = self._fence_guard(scenario.geofence)  # the keep-in watch
+        self.fence = FenceGuard.on(scenario.map, scenario.geofence, self.planning.inflation_m)
         self.fence_version = 0  # central's run-time Geofence applied (0: the scenario's)
         self.tracking = Tracking(config.pursuit)
         # The trailing law's wheel limit: the pure pursuit's cruise (0.35 of the motors' 0.45 m/s
@@ -104,14 +102,6 @@ class AgentNode:
         self.detection = scenario.detection.ground  # its sector sets the patrol's lanes
         self.patrol: PatrolLoop | None = None
         self.patrol_piece = 0  # 0: the lead-in, then the loop's pieces in turn
-
-    def _fence_guard(self, fence: GeofenceSpec) -> FenceGuard:
-        """The keep-in watch, with the map it plans a way back on: the known obstacles and
-        the keep-out zones, not the keep-in (agent/pipeline/geofence.py)."""
-        inflation_m = self.planning.inflation_m
-        open_map = scenario_grid(self.scenario.map, inflation_m)
-        keep_out = GeofenceSpec(keep_out=fence.keep_out)
-        return FenceGuard(fence, fenced_grid(open_map, keep_out, inflation_m))
 
     def _avoidance(self, priority: int, body_radius_m: float) -> Avoidance:
         settings = self.config.avoidance
@@ -297,7 +287,7 @@ class AgentNode:
         self.fence_version = message.version
         returning = self.fence.returning
         self.planning.set_fence(message.fence)
-        self.fence = self._fence_guard(message.fence)
+        self.fence = FenceGuard.on(self.scenario.map, message.fence, self.planning.inflation_m)
         going = self.mission.mode in (Mode.GOING, Mode.BLOCKED)
         if returning:  # on its way back: to the nearest free point of the new map instead
             path = self.fence.way_back(self.estimation.position_xy, self.planning.grid)

@@ -19,9 +19,10 @@ import numpy as np
 from agent.health.escalation import Condition
 from agent.pipeline.plan import path_clear
 from agent.planning.astar import PlanStatus, WorldPath, plan_path
-from agent.planning.fence import nearest_free_cell
-from agent.planning.grid import OccupancyGrid
+from agent.planning.fence import fenced_grid, nearest_free_cell
+from agent.planning.grid import OccupancyGrid, scenario_grid
 from messages.fence import GEOFENCE_BREACH, GeofenceSpec
+from messages.scenario import MapSpec
 
 RETRY_S = 1.0  # a way back not found is sought again this often (s, sim time)
 
@@ -47,6 +48,14 @@ class FenceGuard:
         self.returning = False
         self.breaches = 0  # times the vehicle was found outside (each start of a way back)
         self._retry_at_s = -math.inf
+
+    @classmethod
+    def on(cls, world: MapSpec, fence: GeofenceSpec, inflation_m: float) -> FenceGuard:
+        """The watch of a vehicle with this inflation (m) on this map: its way back is planned
+        on the known obstacles and the keep-out zones, not the keep-in."""
+        open_map = scenario_grid(world, inflation_m)
+        keep_out = GeofenceSpec(keep_out=fence.keep_out)
+        return cls(fence, fenced_grid(open_map, keep_out, inflation_m))
 
     def step(self, x_m: float, y_m: float, now_s: float, fenced: OccupancyGrid) -> FenceOutput:
         """Watch the estimate (m, world frame) at now_s (s); plan the way back on a breach."""
