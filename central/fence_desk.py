@@ -4,7 +4,8 @@ checked, versioned and sent to every agent until each one's state acknowledges i
 A fence is refused (and the operator told why, in central's operator log) when a polygon is
 not simple or leaves the map, or when a live vehicle stands (by its state) inside one of its
 keep-out zones (it could not plan out). One outside the keep-in comes back on its own.
-Otherwise it replaces the fence in force and its version goes up by one; the Geofence goes
+Otherwise it replaces the fence in force and its version goes up (to the request's seq, the
+operator's clock, when that is higher: central's journal keeps no fence); the Geofence goes
 out at once and again every RESEND_S while a live vehicle has not reported that version in
 its VehicleState. The sim judges the scenario's fence only: a run-time zone is the agents'.
 No transport, no clock.
@@ -58,7 +59,10 @@ class FenceDesk:
 
         def apply() -> None:
             self._check(message.fence, vehicles)
-            self.fence, self.version, self._sent_s = message.fence, self.version + 1, -math.inf
+            # the request's seq (the operator's clock) when it is higher: a version a central
+            # restarted without its fence still gives above the one the agents hold
+            version = max(self.version + 1, message.header.seq)
+            self.fence, self.version, self._sent_s = message.fence, version, -math.inf
             _LOG.info("geofence version %d: %s", self.version, describe(message.fence))
 
         return operator.request(message.header, describe(message.fence), sim_ns, apply)

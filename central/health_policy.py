@@ -3,7 +3,9 @@
 A degraded unit keeps its tasks but is used only when no healthy one can do a new task
 (central/decide.py); a critical one loses its tasks to the others and is landed; a vehicle
 whose liveliness token goes, or that sends no state for `state_timeout_s` of sim time while
-the others' states go on, loses its tasks. The operator is told each time (Board.warn).
+the others' states go on, loses its tasks. The operator is told each time (Board.warn), and
+when a vehicle first reports `geofence_breach` (outside the keep-in: it keeps its tasks and
+comes back by itself), with where it said it was.
 No transport, no clock.
 """
 

@@ -77,9 +77,10 @@ class SetGeofence(msgspec.Struct, frozen=True, kw_only=True):
 
 
 class Geofence(msgspec.Struct, frozen=True, kw_only=True):
-    """Central's geofence in force, for every agent: version counts the operator's changes
-    (1 the first); an agent applies a newer one and reports its version in VehicleState
-    (fence_version), which central's status lists per vehicle. Sent again until all ack."""
+    """Central's geofence in force, for every agent: version grows with each operator's
+    change (central/fence_desk.py); an agent applies a higher one and reports its version in
+    VehicleState (fence_version), which central's status lists per vehicle. Sent again until
+    every live vehicle has acknowledged it."""
 
     header: Header
     version: Annotated[int, msgspec.Meta(ge=1, le=COUNTER_MAX)]

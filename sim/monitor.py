@@ -399,6 +399,7 @@ class RunMonitor:
             "obstacle_heights": [b.height_m for b in self.scenario.map.obstacles],
             "targets": {t.target_id: [t.x_m, t.y_m] for t in self.targets.values()},
             "vehicle_contacts": self.vehicle_contacts,
+            "geofence": msgspec.to_builtins(self.scenario.geofence),
             "vehicles": {
                 str(v.id): {
                     "true": self.true_xy.get(v.id, []),

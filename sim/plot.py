@@ -57,7 +57,7 @@ def plot_trace(trace: dict[str, Any], out: Path) -> dict[int, float]:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.patches import Rectangle
+    from matplotlib.patches import Polygon, Rectangle
 
     flying = [(vid, d["altitude"]) for vid, d in trace["vehicles"].items() if "altitude" in d]
     if flying:  # quadrotors: a third panel, their true altitude over time
@@ -80,6 +80,11 @@ def plot_trace(trace: dict[str, Any], out: Path) -> dict[int, float]:
                 hatch=None if known else "//",
             )
         )
+    fence = trace.get("geofence", {})  # the scenario's (messages/fence.py)
+    if fence.get("keep_in_m"):
+        world.add_patch(Polygon(fence["keep_in_m"], fill=False, ec="green", ls="--", lw=1.5))
+    for zone in fence.get("keep_out", []):
+        world.add_patch(Polygon(zone["polygon_m"], color="red", alpha=0.25, hatch="xx"))
     worst: dict[int, float] = {}
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     vehicles = sorted(trace["vehicles"].items(), key=lambda kv: int(kv[0]))

@@ -34,17 +34,22 @@ def test_a_fence_is_sent_until_every_vehicle_acknowledges_it() -> None:
     request = fence(AWAY)
     out = node.handle(1.0, request)
     ((_, sent),) = of_type(out, Geofence)
-    assert sent.version == 1 and sent.fence == request.fence
-    assert node.status().fence_version == 1
+    version = max(1, request.header.seq)  # the operator's seq, when above central's count
+    assert sent.version == version and sent.fence == request.fence
+    assert node.status().fence_version == version
     assert node.status().operator_log[-1].refused == ""
     assert of_type(node.handle(1.1, request), Geofence) == []  # a resend: applied once, not due
     assert of_type(node.tick(1.5), Geofence) == []  # resent after 1 s only
     assert len(of_type(node.tick(2.0), Geofence)) == 1
-    node.handle(2.1, msgspec.structs.replace(node.vehicles[1].state, fence_version=1))
+    node.handle(2.1, msgspec.structs.replace(node.vehicles[1].state, fence_version=version))
     assert len(of_type(node.tick(3.0), Geofence)) == 1  # vehicle 2 still lacks it
-    node.handle(3.1, msgspec.structs.replace(node.vehicles[2].state, fence_version=1))
+    node.handle(3.1, msgspec.structs.replace(node.vehicles[2].state, fence_version=version))
     assert of_type(node.tick(5.0), Geofence) == []
-    assert [v.fence_version for v in node.status().vehicles] == [1, 1]
+    assert [v.fence_version for v in node.status().vehicles] == [version, version]
+    later = fence(AWAY)
+    later = msgspec.structs.replace(later, header=msgspec.structs.replace(later.header, seq=0))
+    ((_, again),) = of_type(node.handle(6.0, later), Geofence)
+    assert again.version == version + 1  # a request without a seq: central's count goes on
 
 
 def test_bad_fences_are_refused_with_the_reason() -> None:

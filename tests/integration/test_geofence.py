@@ -75,7 +75,7 @@ def test_keep_out_kept_kidnapped_vehicle_comes_back_and_a_new_zone_is_kept(
     fence += ["--keep-out", *_vertices(DIAMOND), "--keep-out", *_vertices(NEW_ZONE)]
     result = _swarm("fence", "set", *fence, "--run", str(run_dir))
     assert result.returncode == 0, result.stdout + result.stderr
-    assert "geofence version 1" in result.stdout and "[1, 2]" in result.stdout
+    assert "geofence version " in result.stdout and "acknowledged by [1, 2]" in result.stdout
     # refused (exit code 2, central's reason): a zone round vehicle 2, which stays within
     # x 0.85..1.0, y 3.4..4.1 until T2 appears (kidnapped up 0.65 m and back down)
     around_2 = [(0.5, 3.0), (1.3, 3.0), (1.3, 4.3), (0.5, 4.3)]
