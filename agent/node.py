@@ -13,7 +13,6 @@ import dataclasses
 from operator import attrgetter
 from typing import Any
 
-import msgspec
 import numpy as np
 
 from agent.avoidance import Drca, Neighbour, NoAvoidance
@@ -31,7 +30,7 @@ from agent.pipeline.control import Control, ControlInput
 from agent.pipeline.diagnose import DiagnoseInput, SelfDiagnosis
 from agent.pipeline.estimate import Estimate, EstimateInput, Estimation, ekf_params, own_fixes
 from agent.pipeline.follow import Following, FollowInput
-from agent.pipeline.geofence import FenceGuard
+from agent.pipeline.geofence import FenceGuard, acknowledging
 from agent.pipeline.plan import MapAndPlan, MapInput
 from agent.pipeline.track import Tracking, TrackInput
 from agent.planning.astar import PlanStatus, WorldPath
@@ -43,7 +42,7 @@ from messages.fence import Geofence
 from messages.keys import Keys
 from messages.scenario import Scenario, find_vehicle
 from messages.sim import Actuation, CameraFrame, Sensors
-from messages.vehicle import Bid, Intent, Mode, VehicleState
+from messages.vehicle import Bid, Intent, Mode
 
 # A neighbour whose Intent puts it higher than this (m, world z) flies above a ground robot's
 # 10 cm body with a quadrotor's rotor span of room to spare: not a conflict in the plane.
@@ -156,7 +155,7 @@ class AgentNode:
         reports = self.outbox.reports(
             before, self.mission, self.estimation, self.tracking, health, avoiding, self.deadlines
         )
-        out += [(key, self._with_fence(message)) for key, message in reports]
+        out += acknowledging(reports, self.fence_version)  # the Geofence version applied
         # The actuation last, after the Intent and the reports: the neighbours hear them before
         # the next tick, and in lockstep the sim's barrier to central follows the actuation, so
         # central has every report of this tick when the barrier reaches it (one router keeps
@@ -303,12 +302,6 @@ class AgentNode:
         now_s = (self.estimation.last_stamp_ns or 0) / NS
         self.tracking.follow(path.points_xy, self.fence.is_clear, now_s, None)
         self.outbox.new_path = True
-
-    def _with_fence(self, message: Any) -> Any:
-        """A VehicleState carries the Geofence version applied (central's acknowledgement)."""
-        if isinstance(message, VehicleState) and self.fence_version:
-            return msgspec.structs.replace(message, fence_version=self.fence_version)
-        return message
 
     def _back_inside(self) -> None:
         """The way back inside the keep-in is done: go on with the task."""

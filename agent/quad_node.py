@@ -44,6 +44,7 @@ from agent.neighbours import NeighbourTable
 from agent.patrol import keep_in_test
 from agent.pipeline import NS
 from agent.pipeline.avoid import MIN_HORIZON_S, neighbour_from
+from agent.pipeline.geofence import acknowledging
 from agent.pipeline.quad_estimate import QuadEstimation, own_quad_fixes
 from agent.planning.astar import PlanStatus
 from agent.planning.astar3d import VoxelPlanner, WorldPath3D
@@ -55,6 +56,7 @@ from agent.quad_tasks import QuadSurveillance
 from agent.sightings import forward_sightings
 from messages.central import BidRequest
 from messages.command import Follow, FollowRoute, GoTo, Hold, Land, Patrol, Release
+from messages.fence import Geofence, GeofenceSpec
 from messages.keys import Keys
 from messages.scenario import Scenario, find_vehicle
 from messages.sim import Actuation, CameraFrame, Sensors
@@ -111,12 +113,8 @@ class QuadAgentNode:
             ceiling_m=flight.ceiling_m,
             cruise_m=flight.cruise_altitude_m,
         )
-        self.planner = FlightPlanner.for_map(scenario.map, self.map_params)
-        if scenario.geofence.active:  # keep-out zones in their height bands (planning/fence.py)
-            fenced = fenced_voxel_grid(
-                self.planner.grid, scenario.geofence, self.map_params.clearance_m
-            )
-            self.planner = FlightPlanner(fenced, self.map_params, self.planner.known)
+        self.planner = self._flight_planner(scenario.geofence)
+        self.fence_version = 0  # central's run-time Geofence applied (0: the scenario's)
         self.replans = 0  # legs planned again because range returns blocked them
         self.carrot_params = Carrot3DParams(
             max_speed_mps=flight.max_speed_mps,
@@ -199,6 +197,8 @@ class QuadAgentNode:
                     self._command(message)
                 case BidRequest():
                     out.append(self._bid(message))
+                case Geofence() if message.version > self.fence_version:
+                    self._set_fence(message)
         out += forward_sightings(self.outbox.stamper, self.keys, self.vehicle_id, [reading])
         actuation = None
         if reading is not None:
@@ -207,12 +207,31 @@ class QuadAgentNode:
             out += self.outbox.intent(reading.header.stamp_ns, changed, self._flying())
         changed = self.mission.mode != mode_before or len(self.mission.visited) != visited_before
         stamp = self.estimation.last_stamp_ns
-        out += self.outbox.reports(
+        reports = self.outbox.reports(
             stamp, changed, self.mission, self._flying(), self.path_m, self.diagnosis
         )
+        out += acknowledging(reports, self.fence_version)  # the Geofence version applied
         # the actuation last: in lockstep the sim's barrier follows it, so central has heard
         # every report of this tick when the barrier reaches it (one router keeps the order)
         return out + ([actuation] if actuation is not None else [])
+
+    def _flight_planner(self, fence: GeofenceSpec) -> FlightPlanner:
+        """The voxel map of the known boxes with the fence's voxels (agent/planning/fence.py:
+        keep-out zones in their height bands, the keep-in's outside at every height)."""
+        planner = FlightPlanner.for_map(self.scenario.map, self.map_params)
+        if not fence.active:
+            return planner
+        fenced = fenced_voxel_grid(planner.grid, fence, self.map_params.clearance_m)
+        return FlightPlanner(fenced, self.map_params, planner.known)
+
+    def _set_fence(self, message: Geofence) -> None:
+        """Central's new geofence: the map again (the buildings the range sensor found are
+        lost with the old one), and a leg under way planned afresh on it."""
+        self.fence_version = message.version
+        self.planner = self._flight_planner(message.fence)
+        goal = self.goal_m()
+        if self.mission.mode is Mode.GOING and goal is not None and self.tracker is not None:
+            self._follow(self.planner.leg(self._position(), goal))
 
     def _now_s(self) -> float:
         return (self.estimation.last_stamp_ns or 0) / NS

@@ -5,20 +5,26 @@ enter a keep-out zone (checked against the polygon itself), and the way back int
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 from matplotlib.path import Path as MplPath
 
+from agent.config import agent_config
+from agent.factory import make_agent
 from agent.pipeline.geofence import FenceGuard
 from agent.planning.astar import PlanStatus, plan_path
 from agent.planning.fence import fenced_grid, fenced_voxel_grid, polygon_cells
 from agent.planning.flight_plan import FlightMapParams, FlightPlanner
 from agent.planning.grid import GridSpec, scenario_grid
-from messages.fence import GEOFENCE_BREACH, GeofenceSpec, KeepOutZone
-from messages.scenario import MapSpec
+from messages.fence import GEOFENCE_BREACH, Geofence, GeofenceSpec, KeepOutZone
+from messages.header import Header
+from messages.keys import Keys
+from messages.scenario import MapSpec, load_scenario
 from tests.messages.test_fence import dense_boundary, star_polygon
 
+ROOT = Path(__file__).resolve().parents[2]
 INFLATION_M = 0.2  # the default: body 0.09 m + margin 0.11 m
 WORLD = MapSpec(width_m=7.0, height_m=4.4, cell_m=0.1)
 DIAMOND = ((3.5, 1.2), (4.3, 2.2), (3.5, 3.2), (2.7, 2.2))
@@ -137,3 +143,22 @@ def test_a_quadrotor_plans_round_a_zone_or_over_its_band(
         assert path.length_m == pytest.approx(8.0, abs=0.01)
     else:  # round the square: past a corner at least, 2 m off the line (Pythagoras)
         assert path.length_m > 2 * math.hypot(4.0, 2.0)
+
+
+def test_a_quadrotor_agent_takes_a_run_time_fence_into_its_map() -> None:
+    """Central's Geofence reaches a quadrotor's planner: the zone's voxels become blocked,
+    and the agent's version is the one it will acknowledge."""
+    scenario, _ = load_scenario(ROOT / "sim" / "scenarios" / "city3d.toml")
+    agent = make_agent(scenario.vehicles[0].id, scenario, agent_config(scenario), Keys("fence"))
+    centre = (5.5, 5.5, 2.0)  # between the buildings, at the cruise altitude
+    cell = agent.planner.grid.spec.world_to_voxel(*centre)  # type: ignore[union-attr]
+    assert not agent.planner.grid.inflated[cell]  # type: ignore[union-attr]
+    zone = KeepOutZone(polygon_m=((5.0, 5.0), (6.0, 5.0), (6.0, 6.0), (5.0, 6.0)))
+    fence = Geofence(
+        header=Header(stamp_ns=0, sender="central/0", seq=1),
+        version=7,
+        fence=GeofenceSpec(keep_out=(zone,)),
+    )
+    agent.step([fence])
+    assert agent.fence_version == 7
+    assert agent.planner.grid.inflated[cell]  # type: ignore[union-attr]
