@@ -18,6 +18,7 @@ import numpy as np
 from agent.avoidance import Drca, Neighbour, NoAvoidance
 from agent.bidding import Bidder
 from agent.config import AgentConfig
+from agent.fence_ack import acknowledging
 from agent.guidance.shield import WallShield
 from agent.health.deadlines import OVERLOADED, DeadlineMonitor
 from agent.inbound import AgentInbound
@@ -30,7 +31,7 @@ from agent.pipeline.control import Control, ControlInput
 from agent.pipeline.diagnose import DiagnoseInput, SelfDiagnosis
 from agent.pipeline.estimate import Estimate, EstimateInput, Estimation, ekf_params, own_fixes
 from agent.pipeline.follow import Following, FollowInput
-from agent.pipeline.geofence import FenceGuard, acknowledging
+from agent.pipeline.geofence import FenceGuard
 from agent.pipeline.plan import MapAndPlan, MapInput
 from agent.pipeline.track import Tracking, TrackInput
 from agent.planning.astar import PlanStatus, WorldPath

@@ -34,6 +34,7 @@ from agent.control.mixer import MixerParams
 from agent.control.two_rotor import TwoRotorDescent
 from agent.estimation.quad_estimator import QuadEstimate
 from agent.estimation.quad_rotation import rotation_from_euler
+from agent.fence_ack import acknowledging
 from agent.guidance.carrot3d import Carrot3D, Carrot3DParams, CarrotOutput, min_duration_s
 from agent.health.deadlines import DeadlineMonitor
 from agent.health.escalation import HEALTHY, Diagnosis
@@ -44,7 +45,6 @@ from agent.neighbours import NeighbourTable
 from agent.patrol import keep_in_test
 from agent.pipeline import NS
 from agent.pipeline.avoid import MIN_HORIZON_S, neighbour_from
-from agent.pipeline.geofence import acknowledging
 from agent.pipeline.quad_estimate import QuadEstimation, own_quad_fixes
 from agent.planning.astar import PlanStatus
 from agent.planning.astar3d import VoxelPlanner, WorldPath3D

@@ -13,9 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
-import msgspec
 import numpy as np
 
 from agent.health.escalation import Condition
@@ -25,7 +23,6 @@ from agent.planning.fence import fenced_grid, nearest_free_cell
 from agent.planning.grid import OccupancyGrid, scenario_grid
 from messages.fence import GEOFENCE_BREACH, GeofenceSpec
 from messages.scenario import MapSpec
-from messages.vehicle import VehicleState
 
 RETRY_S = 1.0  # a way back not found is sought again this often (s, sim time)
 
@@ -95,14 +92,3 @@ class FenceGuard:
         """The way back is done (arrived) or given up (a new command)."""
         self.returning = False
 
-
-def acknowledging(out: list[tuple[str, Any]], version: int) -> list[tuple[str, Any]]:
-    """The reports with every VehicleState carrying the Geofence version applied (central's
-    acknowledgement of a run-time fence; 0: none applied, nothing to change)."""
-    if not version:
-        return out
-    replace = msgspec.structs.replace
-    return [
-        (key, replace(m, fence_version=version) if isinstance(m, VehicleState) else m)
-        for key, m in out
-    ]
