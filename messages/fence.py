@@ -2,10 +2,12 @@
 
 `[geofence]` in a scenario: `keep_in_m = [[x, y], ...]` (optional: the vehicles stay inside
 it) and `[[geofence.keep_out]]` zones, each a `polygon_m` with, for quadrotors, the height band
-`z_min_m`..`z_max_m` (m, world z) it covers (default: every height; ground robots are always in
-it). The agents enforce it onboard (a keep-out zone is an obstacle of their planning map; a
-vehicle that finds itself outside the keep-in holds and comes back, and reports
-`geofence_breach`), and the sim counts every true position inside a keep-out zone.
+`z_min_m`..`z_max_m` (m, world z) it covers (default: every height; a ground robot, z = 0, is
+in the zones whose band reaches the ground, z_min_m <= 0). The agents enforce it onboard (a
+keep-out zone is an obstacle of their planning map; a vehicle that finds itself outside the
+keep-in holds and comes back, and reports `geofence_breach`), and the sim counts every true
+position inside a keep-out zone. At run time the operator sets a new one (SetGeofence, `swarm
+fence`) and central hands it to every agent with a version (Geofence).
 
 Polygons are simple (no edge crosses another), of 3 or more vertices, in either winding.
 The geometry here is pure Python (messages imports no numpy): the even-odd crossing rule for

@@ -66,3 +66,12 @@ def test_bad_fences_are_refused_with_the_reason() -> None:
         record = node.status().operator_log[-1]
         assert words in record.refused, record.refused
     assert node.status().fence_version == 0
+
+
+def test_a_cleared_fence_is_a_new_version_too() -> None:
+    node = central()
+    node.handle(1.0, fence(AWAY))
+    clear = SetGeofence(header=op_header(), fence=GeofenceSpec())
+    ((_, sent),) = of_type(node.handle(2.0, clear), Geofence)
+    assert not sent.fence.active and sent.version == node.status().fence_version
+    assert node.status().operator_log[-1].request == "clear the geofence"
