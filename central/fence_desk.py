@@ -7,7 +7,7 @@ keep-out zones (it could not plan out). One outside the keep-in comes back on it
 Otherwise it replaces the fence in force and its version goes up (to the request's seq, the
 operator's clock, when that is higher: central's journal keeps no fence); the Geofence goes
 out at once and again every RESEND_S while a live vehicle has not reported that version in
-its VehicleState. The sim judges the scenario's fence only: a run-time zone is the agents'.
+its VehicleState. The sim hears it too and judges it from then on (sim/fence.py).
 No transport, no clock.
 """
 

@@ -205,7 +205,7 @@ TOPICS: tuple[Topic, ...] = (
     Topic("central/targets/remove", RemoveTarget, Kind.PUBSUB, ("operator",), ("central",)),
     Topic("central/orders", VehicleOrder, Kind.PUBSUB, ("operator",), ("central",)),
     Topic("central/fence", SetGeofence, Kind.PUBSUB, ("operator",), ("central",)),
-    Topic("central/geofence", Geofence, Kind.PUBSUB, ("central",), ("agent", "operator")),
+    Topic("central/geofence", Geofence, Kind.PUBSUB, ("central",), ("sim", "agent", "operator")),
     Topic("central/status", CentralStatus, Kind.QUERYABLE, ("central",), ("operator",)),
     Topic("alive/{role}/{id}", bytes, Kind.LIVELINESS, ("router", *ALL_CLIENTS), ALL_CLIENTS,
           own_publish=True),

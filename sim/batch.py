@@ -114,5 +114,6 @@ class BatchRun:
                 case Geofence():
                     for inbox in self.inboxes.values():
                         inbox.append(message)
+                    self.sim.fence.replace(message.version, message.fence)  # as the sim hears it
                 case Truth() | Assignment() | PathPlan():
                     self.monitor.feed(message)

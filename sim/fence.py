@@ -3,8 +3,10 @@
 Every vehicle's body centre at every physics sub-step (the samples the contact check uses,
 sim/node.py) inside a keep-out zone (its polygon, and its height band for a quadrotor; a
 ground robot's centre is at z = 0) counts one violation. A run with any is not a success
-(sim/verdict.py). Leaving the keep-in is not counted here: a kidnap fault does it on purpose,
-and the agent's report of it is judged from central's warnings.
+(sim/verdict.py). A fence central sets at run time (`swarm fence`: its Geofence, which the sim
+reads like the agents) replaces the scenario's from the tick it arrives. Leaving the keep-in is
+not counted here: a kidnap fault does it on purpose, and the agent's report of it is judged from
+central's warnings.
 """
 
 from __future__ import annotations
@@ -26,6 +28,14 @@ class FenceJudge:
     fence: GeofenceSpec
     violations: int = 0
     first: list[tuple[float, int, int]] = field(default_factory=list)
+    version: int = 0  # central's run-time Geofence judged (0: the scenario's)
+
+    def replace(self, version: int, fence: GeofenceSpec) -> bool:
+        """Central's newer fence is the one judged from now on; False for a resend."""
+        if version <= self.version:
+            return False
+        self.version, self.fence = version, fence
+        return True
 
     def observe(self, at_s: float, ids: Sequence[int], positions_m: np.ndarray) -> None:
         """One sub-step: positions_m (vehicles, 3) true body centres (m, world), in ids' order."""

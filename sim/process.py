@@ -25,6 +25,7 @@ import zenoh
 
 from agent.config import agent_config
 from messages.argtypes import seed
+from messages.fence import Geofence
 from messages.keys import Keys, id_from_key
 from messages.scenario import ScenarioError, load_scenario
 from messages.sim import (
@@ -153,6 +154,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     shell.watch_alive(keys.alive_all("central"), peers.on_change)
     shell.subscribe(keys.actuation_all, Actuation)
     shell.subscribe(keys.faults, InjectFault)
+    shell.subscribe(keys.geofence, Geofence)  # the fence in force, judged (sim/fence.py)
     shell.subscribe(keys.central_tick, TickAnswer)
     shell.serve(f"{keys.faults}/list", node.fault_list)
     scenario_bytes = text.encode("utf-8")
@@ -264,7 +266,7 @@ def _collect_lockstep(
                 timing.answered(message.vehicle_id, message.tick, node.tick, item.arrived_s)
                 if message.tick == node.tick:
                     answers[message.vehicle_id] = message
-            elif isinstance(message, InjectFault):
+            elif isinstance(message, InjectFault | Geofence):
                 _log_injection(node, message)
     return answers, 0
 
@@ -328,7 +330,7 @@ def _wait_for_central(
             if isinstance(message, TickAnswer) and message.tick == node.tick:
                 sync.answer = message
                 return 0
-            if isinstance(message, InjectFault):
+            if isinstance(message, InjectFault | Geofence):
                 _log_injection(node, message)
     return 0
 
@@ -348,13 +350,18 @@ def _collect_until(
                 message = item.message
                 timing.answered(message.vehicle_id, message.tick, node.tick, item.arrived_s)
                 answers[message.vehicle_id] = message
-            elif isinstance(item.message, InjectFault):
+            elif isinstance(item.message, InjectFault | Geofence):
                 _log_injection(node, item.message)
     return answers
 
 
-def _log_injection(node: SimNode, message: InjectFault) -> None:
-    """Inject; a refusal is logged by the loop with the others (node.new_refusals)."""
+def _log_injection(node: SimNode, message: InjectFault | Geofence) -> None:
+    """Inject; a refusal is logged by the loop with the others (node.new_refusals). A
+    Geofence from central: the fence the sim judges from now on."""
+    if isinstance(message, Geofence):
+        if node.fence.replace(message.version, message.fence):
+            _LOG.info("geofence version %d judged from t=%.2f s", message.version, node.time_s)
+        return
     result = node.inject(message)
     if result is not None and not isinstance(result, FaultRefusal):
         _LOG.warning("fault injected: %s", result)

@@ -36,6 +36,7 @@ def test_a_fence_set_at_run_time_is_kept(set_at_s: float) -> None:
     assert monitor.success and monitor.truth is not None and monitor.truth.fence_violations == 0
     assert [a.fence_version for a in run.agents.values()] == [1, 1]
     assert [v.fence_version for v in run.central.status().vehicles] == [1, 1]
+    assert run.sim.fence.version == 1 and run.sim.fence.fence == fence  # judged, the new zone too
     track = np.array(monitor.true_xy[2])  # (t_s, x_m, y_m) every tick
     assert not MplPath(np.array(NEW_ZONE)).contains_points(track[:, 1:]).any()
     leg = track[track[:, 0] >= T2_APPEARS_S]

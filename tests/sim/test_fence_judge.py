@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from messages.fence import GeofenceSpec, KeepOutZone
 from messages.keys import Keys
 from messages.scenario import load_scenario
 from sim.config import sim_config
@@ -33,3 +34,17 @@ def test_a_body_centre_in_a_keep_out_zone_is_a_violation_at_every_substep() -> N
     referee.observe(truth)
     assert not referee.safe and referee.verdict()["fence_violations"] == truth.fence_violations
     assert sim.fence.first[0][1:] == (1, 0)  # vehicle 1, zone 0
+
+
+def test_a_run_time_fence_is_judged_from_when_it_comes() -> None:
+    scenario, _ = load_scenario(SCENARIO)
+    sim = SimNode(scenario, sim_config(scenario), Keys("fence"), np.random.default_rng(0))
+    vehicle = sim.vehicles[2]  # at its start (0.9, 3.4): in no zone of the scenario
+    sim.advance({})
+    assert sim.truth().fence_violations == 0
+    around = KeepOutZone(polygon_m=((0.5, 3.0), (1.3, 3.0), (1.3, 3.8), (0.5, 3.8)))
+    assert sim.fence.replace(3, GeofenceSpec(keep_out=(around,)))
+    assert not sim.fence.replace(3, scenario.geofence)  # a resend: nothing changes
+    sim.advance({})
+    assert sim.truth().fence_violations == sim_config(scenario).physics_substeps
+    assert (vehicle.state.x_m, vehicle.state.y_m) == (0.9, 3.4)
