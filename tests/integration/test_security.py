@@ -157,7 +157,7 @@ PUBSUB_KEYS = (
     *(f"vehicle/{v}/{what}" for v in VEHICLES
       for what in ("state", "bid", "intent", "health", "path", "command")),
     "central/bid_request", "central/assignment", "central/command", "central/targets",
-    "central/targets/remove", "central/orders",
+    "central/targets/remove", "central/orders", "central/fence", "central/geofence",
 )
 
 
@@ -172,9 +172,9 @@ def may_publish(identity: str, key: str) -> bool:
         return identity == f"agent-{parts[1]}"
     if key in ("clock", "camera/fixes", "sim/truth") or parts[-1] == "sensors":
         return identity == "sim"  # the sim alone publishes the world
-    if key in ("central/bid_request", "central/assignment"):
+    if key in ("central/bid_request", "central/assignment", "central/geofence"):
         return identity == "central"
-    return identity == "operator"  # central/{command,targets,orders}, sim/faults
+    return identity == "operator"  # central/{command,targets,orders,fence}, sim/faults
 
 
 def reader_of(key: str) -> str:
@@ -186,7 +186,7 @@ def reader_of(key: str) -> str:
         return f"agent-{parts[1]}"
     if parts[-1] == "actuation" or key == "sim/faults":
         return "sim"
-    if key in ("central/bid_request", "camera/fixes", "clock"):
+    if key in ("central/bid_request", "camera/fixes", "clock", "central/geofence"):
         return "agent-1"
     if key in ("sim/truth", "central/assignment") or parts[-1] == "path":
         return "operator"
