@@ -28,6 +28,7 @@ from agent.health.link_watch import LinkWatch
 from agent.links.sim_link import SimLink
 from messages.central import BidRequest
 from messages.command import Command
+from messages.fence import Geofence
 from messages.keys import Keys
 from messages.lazy_imports import defer_filterpy_stats
 from messages.operator import ManualControl
@@ -297,6 +298,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     shell.subscribe(keys.camera, CameraFrame)
     shell.subscribe(keys.command(args.vehicle_id), Command)
     shell.subscribe(keys.bid_request, BidRequest)
+    shell.subscribe(keys.geofence, Geofence)  # central's run-time fence (swarm fence)
     shell.subscribe(keys.intent_all, Intent)  # every neighbour, for collision avoidance
     shell.subscribe(keys.manual(args.vehicle_id), ManualControl)  # `swarm drive`
     central_changes: queue.SimpleQueue[bool] = queue.SimpleQueue()

@@ -34,6 +34,7 @@ from agent.control.mixer import MixerParams
 from agent.control.two_rotor import TwoRotorDescent
 from agent.estimation.quad_estimator import QuadEstimate
 from agent.estimation.quad_rotation import rotation_from_euler
+from agent.fence_ack import acknowledging
 from agent.guidance.carrot3d import Carrot3D, Carrot3DParams, CarrotOutput, min_duration_s
 from agent.health.deadlines import DeadlineMonitor
 from agent.health.escalation import HEALTHY, Diagnosis
@@ -48,6 +49,7 @@ from agent.pipeline.manual import ManualDrive, ManualLimits
 from agent.pipeline.quad_estimate import QuadEstimation, own_quad_fixes
 from agent.planning.astar import PlanStatus
 from agent.planning.astar3d import VoxelPlanner, WorldPath3D
+from agent.planning.fence import fenced_voxel_grid
 from agent.planning.flight_plan import FlightMapParams, FlightPlanner
 from agent.planning.flight_replan import remaining_path
 from agent.quad_manual import QuadManual
@@ -56,6 +58,7 @@ from agent.quad_tasks import QuadSurveillance
 from agent.sightings import forward_sightings
 from messages.central import BidRequest
 from messages.command import Drive, Follow, FollowRoute, GoTo, Hold, Land, Patrol, Release
+from messages.fence import Geofence, GeofenceSpec
 from messages.keys import Keys
 from messages.operator import ManualControl
 from messages.scenario import Scenario, find_vehicle
@@ -113,7 +116,8 @@ class QuadAgentNode:
             ceiling_m=flight.ceiling_m,
             cruise_m=flight.cruise_altitude_m,
         )
-        self.planner = FlightPlanner.for_map(scenario.map, self.map_params)
+        self.planner = self._flight_planner(scenario.geofence)
+        self.fence_version = 0  # central's run-time Geofence applied (0: the scenario's)
         self.replans = 0  # legs planned again because range returns blocked them
         self.carrot_params = Carrot3DParams(
             max_speed_mps=flight.max_speed_mps,
@@ -202,6 +206,8 @@ class QuadAgentNode:
                     self.manual.receive(message)
                 case BidRequest():
                     out.append(self._bid(message))
+                case Geofence() if message.version > self.fence_version:
+                    self._set_fence(message)
         out += forward_sightings(self.outbox.stamper, self.keys, self.vehicle_id, [reading])
         actuation = None
         if reading is not None:
@@ -210,12 +216,31 @@ class QuadAgentNode:
             out += self.outbox.intent(reading.header.stamp_ns, changed, self._flying())
         changed = self.mission.mode != mode_before or len(self.mission.visited) != visited_before
         stamp = self.estimation.last_stamp_ns
-        out += self.outbox.reports(
+        reports = self.outbox.reports(
             stamp, changed, self.mission, self._flying(), self.path_m, self.diagnosis
         )
+        out += acknowledging(reports, self.fence_version)  # the Geofence version applied
         # the actuation last: in lockstep the sim's barrier follows it, so central has heard
         # every report of this tick when the barrier reaches it (one router keeps the order)
         return out + ([actuation] if actuation is not None else [])
+
+    def _flight_planner(self, fence: GeofenceSpec) -> FlightPlanner:
+        """The voxel map of the known boxes with the fence's voxels (agent/planning/fence.py:
+        keep-out zones in their height bands, the keep-in's outside at every height)."""
+        planner = FlightPlanner.for_map(self.scenario.map, self.map_params)
+        if not fence.active:
+            return planner
+        fenced = fenced_voxel_grid(planner.grid, fence, self.map_params.clearance_m)
+        return FlightPlanner(fenced, self.map_params, planner.known)
+
+    def _set_fence(self, message: Geofence) -> None:
+        """Central's new geofence: the map again (the buildings the range sensor found are
+        lost with the old one), and a leg under way planned afresh on it."""
+        self.fence_version = message.version
+        self.planner = self._flight_planner(message.fence)
+        goal = self.goal_m()
+        if self.mission.mode is Mode.GOING and goal is not None and self.tracker is not None:
+            self._follow(self.planner.leg(self._position(), goal))
 
     def _now_s(self) -> float:
         return (self.estimation.last_stamp_ns or 0) / NS

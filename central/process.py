@@ -16,6 +16,7 @@ import msgspec
 import zenoh
 
 from agent.config import agent_config
+from agent.planning.fence import fenced_grid
 from agent.planning.grid import scenario_grid
 from central.allocate import warm_up_allocators
 from central.assignment.slots import slot_spacing_m
@@ -30,6 +31,7 @@ from central.pacer import Pacer
 from central.patrols import surveillance_policy
 from central.watchdog import SilenceWatch
 from messages.central import AddTarget, CentralStatus, SetMode
+from messages.fence import SetGeofence
 from messages.keys import Keys, id_from_key
 from messages.operator import RemoveTarget, VehicleOrder
 from messages.scenario import Scenario, largest_body_radius_m
@@ -100,7 +102,9 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     margin_m = agent_config(scenario, text, source).inflation_margin_m
     check_scenario(scenario, text, source, margin_m)  # an impossible one: exit 2, why said
     inflation_m = scenario.vehicle.body_radius_m + margin_m
-    costs = PlannerCosts(scenario_grid(scenario.map, inflation_m))
+    costs = PlannerCosts(
+        fenced_grid(scenario_grid(scenario.map, inflation_m), scenario.geofence, inflation_m)
+    )
     config = central_config(scenario, text, source)
     node = CentralNode(
         config,
@@ -114,6 +118,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
         approach=costs.approach_point,
         follow=follow_policy(scenario, central_config(scenario).reaction, costs.grid),
         surveillance=surveillance_policy(config, costs),
+        map_size_m=(scenario.map.width_m, scenario.map.height_m),
     )
     journal = open_journal(node, args.state_dir)
     lock = threading.Lock()  # the status queryable reads the node from Zenoh's thread
@@ -146,6 +151,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
     shell.subscribe(keys.central_targets, AddTarget)
     shell.subscribe(keys.central_remove_target, RemoveTarget)
     shell.subscribe(keys.central_orders, VehicleOrder)
+    shell.subscribe(keys.central_fence, SetGeofence)  # swarm fence
     shell.watch_alive(keys.alive_all("agent"), on_alive)
     shell.serve(keys.central_status, status)
     shell.subscribe(keys.tick_barrier, TickBarrier)

@@ -17,6 +17,7 @@ from typing import Annotated, Any, Literal, TypeVar
 
 import msgspec
 
+from messages.fence import GeofenceSpec
 from messages.scenario_follow import FollowSpec
 from messages.scenario_free import DetectionSpec, FreeAgentSpec
 
@@ -317,6 +318,7 @@ class Scenario(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=
     free_agents: tuple[FreeAgentSpec, ...] = ()  # moving targets (messages/scenario_free.py)
     detection: DetectionSpec = DetectionSpec()
     follow: FollowSpec = FollowSpec()  # trailing a free agent (messages/scenario_follow.py)
+    geofence: GeofenceSpec = GeofenceSpec()  # keep-in and keep-out zones (messages/fence.py)
 
     def __post_init__(self) -> None:
         ids = [v.id for v in self.vehicles]
@@ -444,11 +446,12 @@ def _line_of(text: str, path: str) -> int | None:
         if token.startswith("["):
             continue
         index_match = re.search(re.escape(token) + r"\[(\d+)\]", path)
-        if index_match and f"[[{token}]]" in text:
+        header = re.compile(rf"^\s*\[\[\s*([\w.]*\.)?{re.escape(token)}\s*\]\]")  # [[a.token]]
+        if index_match and any(header.match(line) for line in lines):
             wanted = int(index_match.group(1))
             seen = -1
             for number in range(position, len(lines)):
-                if lines[number].strip().startswith(f"[[{token}]]"):
+                if header.match(lines[number]):
                     seen += 1
                     if seen == wanted:
                         position, found = number, number + 1

@@ -24,6 +24,7 @@ from typing import Any, get_args
 from messages.central import AddTarget, Assignment, BidRequest, CentralStatus, SetMode
 from messages.command import Command
 from messages.diag import Diagnostics
+from messages.fence import Geofence, SetGeofence
 from messages.keys import ROLES
 from messages.operator import ManualControl, RemoveTarget, VehicleOrder
 from messages.sightings import Sightings
@@ -209,6 +210,8 @@ TOPICS: tuple[Topic, ...] = (
     Topic("central/targets/remove", RemoveTarget, Kind.PUBSUB, ("operator",),
           ("central", "operator")),
     Topic("central/orders", VehicleOrder, Kind.PUBSUB, ("operator",), ("central", "operator")),
+    Topic("central/fence", SetGeofence, Kind.PUBSUB, ("operator",), ("central", "operator")),
+    Topic("central/geofence", Geofence, Kind.PUBSUB, ("central",), ("sim", "agent", "operator")),
     Topic("central/status", CentralStatus, Kind.QUERYABLE, ("central",), ("operator",)),
     Topic("alive/{role}/{id}", bytes, Kind.LIVELINESS, ("router", *ALL_CLIENTS), ALL_CLIENTS,
           own_publish=True),

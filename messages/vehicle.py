@@ -58,6 +58,7 @@ class VehicleState(msgspec.Struct, frozen=True, kw_only=True):
     z_m, carrot_z_m: a quadrotor's height and its carrot's (m, world z); 0 on the ground.
     manual_hold: driven by the operator, and no ManualControl has come for its dead-man
         time: the vehicle holds (zero speed).
+    fence_version: the version of central's run-time Geofence it applied (0: the scenario's).
     """
 
     header: Header
@@ -81,6 +82,7 @@ class VehicleState(msgspec.Struct, frozen=True, kw_only=True):
     z_m: Metres = 0.0
     carrot_z_m: Metres = 0.0
     manual_hold: bool = False
+    fence_version: Annotated[int, msgspec.Meta(ge=0, le=COUNTER_MAX)] = 0  # Geofence applied
 
 
 class Intent(msgspec.Struct, frozen=True, kw_only=True):

@@ -12,6 +12,7 @@ import numpy as np
 
 from agent.config import agent_config
 from agent.factory import make_agent
+from agent.planning.fence import fenced_grid
 from agent.planning.grid import scenario_grid
 from central.assignment.slots import slot_spacing_m
 from central.config import central_config
@@ -21,6 +22,7 @@ from central.node import CentralNode
 from central.patrols import surveillance_policy
 from messages.central import Assignment, BidRequest
 from messages.command import Follow, FollowRoute, GoTo, Hold, Land, Patrol, Release
+from messages.fence import Geofence
 from messages.keys import Keys
 from messages.scenario import Scenario, largest_body_radius_m
 from messages.sightings import Sightings
@@ -40,7 +42,9 @@ class BatchRun:
         self.sim = SimNode(scenario, sim_config(scenario), keys, rng, free_seed=seed)
         config = agent_config(scenario)
         inflation_m = scenario.vehicle.body_radius_m + config.inflation_margin_m
-        costs = PlannerCosts(scenario_grid(scenario.map, inflation_m))
+        costs = PlannerCosts(
+            fenced_grid(scenario_grid(scenario.map, inflation_m), scenario.geofence, inflation_m)
+        )
         central = central_config(scenario)
         self.central = CentralNode(
             central,
@@ -53,6 +57,7 @@ class BatchRun:
             approach=costs.approach_point,
             follow=follow_policy(scenario, central_config(scenario).reaction, costs.grid),
             surveillance=surveillance_policy(central, costs),
+            map_size_m=(scenario.map.width_m, scenario.map.height_m),
         )
         self.agents = {v.id: make_agent(v.id, scenario, config, keys) for v in scenario.vehicles}
         self.monitor = RunMonitor(scenario)
@@ -106,5 +111,9 @@ class BatchRun:
                 case Health():
                     self.monitor.feed(message)
                     self._deliver(self.central.handle(now_s, message))
+                case Geofence():
+                    for inbox in self.inboxes.values():
+                        inbox.append(message)
+                    self.sim.fence.replace(message.version, message.fence)  # as the sim hears it
                 case Truth() | Assignment() | PathPlan():
                     self.monitor.feed(message)
