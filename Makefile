@@ -53,6 +53,7 @@ REALTIME := \
 	tests/deploy/test_vehicle_router.py \
 	tests/integration/test_autopilot_link.py \
 	tests/integration/test_drive.py \
+	tests/integration/test_geofence.py \
 	tests/integration/test_mavlink_up.py \
 	tests/integration/test_operator.py \
 	tests/integration/test_partition.py \

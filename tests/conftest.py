@@ -28,6 +28,7 @@ REALTIME_FILES = frozenset(
         "deploy/test_vehicle_router.py",
         "integration/test_autopilot_link.py",
         "integration/test_drive.py",
+        "integration/test_geofence.py",
         "integration/test_mavlink_up.py",
         "integration/test_operator.py",
         "integration/test_partition.py",

@@ -1,5 +1,8 @@
-"""The geofence across real processes (`swarm up --lockstep`: router, sim, central, two agents),
-judged from the sim's true state (issue 13, item 4).
+"""The geofence across real processes (`swarm up --realtime`: router, sim, central, two agents),
+judged from the sim's true state (issue 13, item 4). Real time: the operator's `swarm fence`
+commands must land at known sim times (before T2 appears; vehicle 2 still where it waits);
+in lockstep the sim ran 4 x faster than the commands on a quiet machine, and T2 was reached
+before the test's last command.
 
 sim/scenarios/geofence.toml: a keep-out diamond across vehicle 1's straight line to T1, inside a
 keep-in; here vehicle 2 is also kidnapped 0.65 m up at 1 s (the keep-in's top edge is 0.4 m
@@ -36,9 +39,9 @@ DIAMOND = [(3.5, 1.2), (4.3, 2.2), (3.5, 3.2), (2.7, 2.2)]
 # it must drive down and round it; 0.4 m from its start and its target (the clearance central
 # and the agents need is the inflation 0.2 m and a cell's diagonal 0.14 m)
 NEW_ZONE = [(1.3, 2.9), (1.6, 2.9), (1.6, 3.8), (1.3, 3.8)]
-# wall time for the whole run: the swarm up's own bound in lockstep is 4 x the time limit
-# (60 s) + 60 s; the run itself takes about 25 s here
-RUN_WALL_S = 4 * 60 + 60
+# wall time for the whole run: swarm up's own bound in real time is the time limit (60 s)
+# + 60 s; the run itself takes about 25 s
+RUN_WALL_S = 60 + 60
 T2_APPEARS_S = 16.0  # after the fences below are set and refused (about 5 s of sim time here)
 
 
@@ -59,7 +62,7 @@ def test_keep_out_kept_kidnapped_vehicle_comes_back_and_a_new_zone_is_kept(
     scenario.write_text(text + KIDNAP)
     runs = tmp_path / "runs"
     up = processes.start(
-        "up", "-m", "central.cli", "up", str(scenario), "--lockstep", "--quiet",
+        "up", "-m", "central.cli", "up", str(scenario), "--realtime", "--quiet",
         "--runs-dir", str(runs),
     )  # fmt: skip
     found = wait_until(lambda: list(runs.glob("*/connection.json")), 120, "the run's folder")
