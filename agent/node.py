@@ -33,7 +33,7 @@ from agent.pipeline.diagnose import DiagnoseInput, SelfDiagnosis
 from agent.pipeline.estimate import Estimate, EstimateInput, Estimation, ekf_params, own_fixes
 from agent.pipeline.follow import Following, FollowInput
 from agent.pipeline.geofence import FenceGuard
-from agent.pipeline.manual import ManualDrive, ManualLimits
+from agent.pipeline.manual import ManualDrive, ManualLimits, fenced_speed_mps
 from agent.pipeline.plan import MapAndPlan, MapInput
 from agent.pipeline.track import Tracking, TrackInput
 from agent.planning.astar import PlanStatus, WorldPath
@@ -219,6 +219,10 @@ class AgentNode:
         )
         # by hand, the operator's setpoint stands for DRCA's (the wall shield still holds)
         command = self._manual(now_s, estimate.pose) if driven else avoided.command
+        if driven and command is not None:  # by hand too, never into the fence
+            speed = fenced_speed_mps(self.planning.grid.is_free_xy, estimate.pose,
+                                     command.speed_mps)
+            command = dataclasses.replace(command, speed_mps=speed)
         if command is not None:  # never toward a wall it is close to (agent/guidance/shield.py)
             speed = self.shield.speed_mps(
                 estimate.pose, command.speed_mps, reading.range_hits_xy, command.turn_rate_radps

@@ -9,6 +9,8 @@ drive stands still until the first key comes. Pure: no transport, no clock.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from messages.operator import ManualControl
@@ -77,3 +79,21 @@ class ManualDrive:
                 held=False,
             )
         return self.last
+
+
+FENCE_LOOKAHEAD_S = 0.5  # by hand, the forward speed stops this far ahead of a fenced cell
+
+
+def fenced_speed_mps(
+    is_free: Callable[[float, float], bool], pose: tuple[float, float, float], speed_mps: float
+) -> float:
+    """The forward speed (m/s, signed) a driven vehicle may keep: 0 when the point it would
+    reach in FENCE_LOOKAHEAD_S is in no free cell of its planning map (where keep-out zones,
+    the outside of the keep-in and the boxes are inflated obstacles) while it is free now. A
+    vehicle that is not free now (kidnapped into a margin) may drive, so that it can get out."""
+    x_m, y_m, yaw_rad = pose
+    if speed_mps == 0.0 or not is_free(x_m, y_m):
+        return speed_mps
+    reach_m = speed_mps * FENCE_LOOKAHEAD_S
+    ahead = (x_m + reach_m * math.cos(yaw_rad), y_m + reach_m * math.sin(yaw_rad))
+    return speed_mps if is_free(*ahead) else 0.0

@@ -13,6 +13,7 @@ import pytest
 from agent.pipeline.estimate import RADIUS_CONFIDENT
 from agent.pipeline.manual import HOLD, ManualDrive, ManualLimits
 from messages.command import Drive, Release
+from messages.fence import GeofenceSpec
 from messages.header import Header
 from messages.operator import ManualControl
 from messages.scenario import Scenario
@@ -114,6 +115,29 @@ def test_driven_it_moves_along_its_heading_and_the_deadman_stops_it() -> None:
     length_m = speed_mps * (driven_s + SETTLE_S)
     curvature = 4 * RADIUS_CONFIDENT / loop.sim.scenario.vehicle.axle_length_m
     assert abs(rest[1] - start[1]) < curvature * length_m**2 / 2
+
+
+def test_a_robot_driven_at_a_keep_out_zone_stops_short_of_it() -> None:
+    """A keep-out band across the room 1 m ahead (x 1.5..2.5 m): driven at it for long enough
+    to cross it, the robot's true centre never enters it, and its body stays out too (the
+    planning map inflates the zone by the body radius and a margin)."""
+    scenario = room()
+    band = [[1.5, 0.0], [2.5, 0.0], [2.5, 3.0], [1.5, 3.0]]
+    scenario = msgspec.structs.replace(
+        scenario, geofence=msgspec.convert({"keep_out": [{"polygon_m": band}]}, GeofenceSpec)
+    )
+    loop = Loop(scenario)
+    loop.extra = [Drive(header=H, vehicle_id=1, command_id=1)]
+    loop.step()
+    xs = []
+    until, seq = loop.sim.time_s + 8.0, 0  # 0.35 m/s x 8 s: 2.8 m, past the band's far side
+    while loop.sim.time_s < until:
+        seq += 1
+        loop.extra = [manual(0.35, seq=seq, deadman_s=DEADMAN_S)]
+        loop.step()
+        xs.append(loop.true_xy()[0])
+    assert max(xs) < 1.5 - loop.sim.scenario.vehicle.body_radius_m
+    assert max(xs) > 0.9  # it did drive: from 0.5 m to within the zone's inflated margin
 
 
 def test_a_robot_driven_at_a_wall_stops_short_of_it() -> None:
