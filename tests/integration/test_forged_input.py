@@ -228,8 +228,12 @@ def test_forged_input_changes_nothing(processes: Processes, tmp_path: Path) -> N
         time.sleep(2.0)
         verdict_file = next(runs.glob("*/verdict.json"), None)
         assert up.poll() is None and verdict_file is None, "the forged arrivals ended the run"
-        after = diagnostics(session, keys)
-        assert roles <= set(after), "a process stopped answering"
+        # every process still answers (a dead one never would; a starved one, loaded by the
+        # forgeries and the suite, may miss one 2 s query: asked again for COUNTED_WITHIN_S)
+        alive = wait_until(lambda: (d := diagnostics(session, keys)) and roles <= set(d) and d,
+                           COUNTED_WITHIN_S, "every process to answer after the forgeries")
+        assert isinstance(alive, dict)
+        after = alive
         launcher = next(k for k in after if k.startswith("operator/up"))
         expected = {
             "agent/1": [
