@@ -233,7 +233,10 @@ def test_forged_input_changes_nothing(processes: Processes, tmp_path: Path) -> N
         alive = wait_until(lambda: (d := diagnostics(session, keys)) and roles <= set(d) and d,
                            COUNTED_WITHIN_S, "every process to answer after the forgeries")
         assert isinstance(alive, dict)
-        after = alive
+        after: dict[str, Diagnostics] = alive
+        # central's view now, while the run surely goes on (a lockstep run may end during the
+        # wait for the counts below)
+        status = query_one(session, keys.central_status, CentralStatus, 2.0)
         launcher = next(k for k in after if k.startswith("operator/up"))
         expected = {
             "agent/1": [
@@ -277,7 +280,9 @@ def test_forged_input_changes_nothing(processes: Processes, tmp_path: Path) -> N
             ):
                 break
             time.sleep(0.5)
-            after = diagnostics(session, keys)
+            newer = diagnostics(session, keys)
+            if roles <= set(newer):  # all of them (the run may have ended: keep the last)
+                after = newer
         report = {name: dict(sorted(c.items())) for name, c in added.items() if c}
         print(
             "rejections caused by the forged messages:",
@@ -289,7 +294,6 @@ def test_forged_input_changes_nothing(processes: Processes, tmp_path: Path) -> N
         for name, wanted in expected.items():
             missing = [w for w in wanted if added.get(name, Counter())[w] < 1]
             assert not missing, (name, missing, report.get(name))
-        status = query_one(session, keys.central_status, CentralStatus, 2.0)
         assert status is not None
         assert {v.vehicle_id for v in status.vehicles} == {1, 2, 3, 4}  # no vehicle 99
         assert all(v.alive for v in status.vehicles)  # nobody made to look silent
