@@ -138,6 +138,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.out is not None and args.out.exists():
         print(f"swarm record: {args.out} exists; choose another --out", file=sys.stderr)
         return 2
+    if args.out is not None and not args.out.parent.is_dir():
+        print(f"swarm record: no folder {args.out.parent} for --out", file=sys.stderr)
+        return 2
     if args.scenario and not Path(args.scenario).is_file():
         print(f"swarm record: no scenario file {args.scenario}", file=sys.stderr)
         return 2
@@ -158,9 +161,15 @@ def _record(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int
         return 2
     context = foxglove.Context()
     options = foxglove.mcap.MCAPWriteOptions(chunk_size=CHUNK_BYTES)
-    writer = (
-        foxglove.open_mcap(args.out, context=context, writer_options=options) if args.out else None
-    )
+    try:
+        writer = (
+            foxglove.open_mcap(args.out, context=context, writer_options=options)
+            if args.out
+            else None
+        )
+    except OSError as err:  # not writable, or taken meanwhile
+        print(f"swarm record: cannot write {args.out}: {err}", file=sys.stderr)
+        return 2
     server = None
     if args.foxglove_port is not None:
         try:
