@@ -35,7 +35,7 @@ from messages.central import CentralStatus
 from messages.keys import Keys
 from messages.record_file import CHUNK_BYTES, SCENE_TOPIC, message_schema, schema_name
 from messages.scenario import ScenarioError, load_scenario_text
-from messages.topics import TOPICS, Kind, Topic, topic_of
+from messages.topics import TOPICS, Kind, topic_of
 from messages.transport import (
     Shell,
     add_connection_args,
@@ -86,20 +86,21 @@ class Recorder:
     has: an MCAP writer, a WebSocket server) and the scene."""
 
     def __init__(self, context: foxglove.Context, scenario_text: str, root: str) -> None:
-        self.context = context
+        self.context, self.root = context, root
         self.channels: dict[str, foxglove.Channel] = {}
         self.counts: dict[str, int] = {}
         self.scene = SceneState(load_scenario_text(scenario_text, "the recorded scenario"))
         self.scene_channel = SceneUpdateChannel(SCENE_TOPIC, context=context)
         self._scene_due_s = 0.0
         self._encoder = msgspec.json.Encoder()
-        scenario_key = f"{root}/sim/scenario"
-        topic, _values = topic_of(root, scenario_key)
-        self.log(scenario_key, topic, {"toml": scenario_text})
+        self.log(f"{root}/sim/scenario", {"toml": scenario_text})
 
-    def channel(self, key: str, topic: Topic) -> foxglove.Channel:
+    def channel(self, key: str) -> foxglove.Channel:
+        """The channel of `key`, made on its first message with its row's schema (the topic
+        table is searched once per key, not per message)."""
         found = self.channels.get(key)
         if found is None:
+            topic, _values = topic_of(self.root, key)
             schema = foxglove.Schema(
                 name=schema_name(topic),
                 encoding="jsonschema",
@@ -111,9 +112,9 @@ class Recorder:
             self.channels[key] = found
         return found
 
-    def log(self, key: str, topic: Topic, message: Any) -> None:
+    def log(self, key: str, message: Any) -> None:
         """Log one message (a msgspec struct, or a dict for the scenario) on its key's channel."""
-        self.channel(key, topic).log(self._encoder.encode(message), log_time=time.time_ns())
+        self.channel(key).log(self._encoder.encode(message), log_time=time.time_ns())
         self.counts[key] = self.counts.get(key, 0) + 1
         if self.scene.feed(message):
             now_s = time.monotonic()
@@ -204,18 +205,16 @@ def _loop(
 ) -> None:
     started_s = time.monotonic()
     status_due_s = progress_due_s = started_s
-    status_topic, _values = topic_of(keys.root, keys.central_status)
     settle_heap()
     while not stop.is_set():
         for item in shell.drain(first_timeout_s=0.05):
-            topic, _values = topic_of(keys.root, item.key, Kind.PUBSUB)
-            recorder.log(item.key, topic, item.message)
+            recorder.log(item.key, item.message)
         now_s = time.monotonic()
         if now_s >= status_due_s:
             status_due_s = now_s + STATUS_PERIOD_S
             status = query_one(shell.session, keys.central_status, CentralStatus, 0.5)
             if status is not None:
-                recorder.log(keys.central_status, status_topic, status)
+                recorder.log(keys.central_status, status)
                 shell.rejections.accept(keys.central_status)  # counted in its diag, as received
         if now_s >= progress_due_s:
             progress_due_s = now_s + PROGRESS_PERIOD_S
@@ -224,8 +223,7 @@ def _loop(
         if duration_s is not None and now_s - started_s >= duration_s:
             break
     for item in shell.drain():  # what arrived before the stop
-        topic, _values = topic_of(keys.root, item.key, Kind.PUBSUB)
-        recorder.log(item.key, topic, item.message)
+        recorder.log(item.key, item.message)
 
 
 if __name__ == "__main__":

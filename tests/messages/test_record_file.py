@@ -19,7 +19,7 @@ from messages.central import CentralStatus, VehicleEntry
 from messages.header import Header
 from messages.keys import Keys
 from messages.record_file import CHUNK_BYTES, RecordError, Recording, message_schema
-from messages.topics import TOPICS, Kind, topic_of
+from messages.topics import TOPICS, Kind
 from messages.vehicle import HealthLevel, Mode, VehicleState
 
 SCENARIO = """
@@ -50,10 +50,9 @@ def write(path: object, count: int) -> list[VehicleState]:
         writer_options=foxglove.mcap.MCAPWriteOptions(chunk_size=CHUNK_BYTES),
     )
     recorder = Recorder(context, SCENARIO, KEYS.root)
-    topic, _values = topic_of(KEYS.root, KEYS.state(1))
     states = [state(i) for i in range(count)]
     for message in states:
-        recorder.log(KEYS.state(1), topic, message)
+        recorder.log(KEYS.state(1), message)
     writer.close()
     return states
 
@@ -96,12 +95,11 @@ def test_a_nan_recorded_as_null_reads_back_as_nan(tmp_path: object) -> None:
     path = tmp_path / "nan.mcap"  # type: ignore[operator]
     writer = foxglove.open_mcap(path, context=context)
     recorder = Recorder(context, SCENARIO, KEYS.root)
-    topic, _values = topic_of(KEYS.root, KEYS.central_status)
     entry = VehicleEntry(vehicle_id=1, alive=True, x_m=math.nan, y_m=0.5, yaw_rad=math.nan,
                          mode=Mode.IDLE, task_id="", health=HealthLevel.OK, last_seen_ns=0)
     status = CentralStatus(header=Header(stamp_ns=1, sender="central/0", seq=1),
                            vehicles=(entry,), targets=())
-    recorder.log(KEYS.central_status, topic, status)
+    recorder.log(KEYS.central_status, status)
     writer.close()
     (back,) = [r.message for r in Recording(path).messages() if r.key == KEYS.central_status]
     (vehicle,) = back.vehicles
