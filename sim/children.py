@@ -23,11 +23,12 @@ from typing import IO
 from sim.monitor import RunMonitor
 from sim.report import Reporter
 from sim.supervise import Action, Restart, SupervisionPolicy, TelemetryGap
+from sim.zygote import Forked, Zygote, enabled
 
 STOP_GRACE_S = 5.0
 
 
-def _die_with_parent() -> None:
+def die_with_parent() -> None:
     """In the child, before exec: get SIGTERM when the launcher dies, however it dies."""
     libc = ctypes.CDLL("libc.so.6", use_errno=True)
     pr_set_pdeathsig = 1
@@ -37,7 +38,7 @@ def _die_with_parent() -> None:
 @dataclass
 class Child:
     name: str
-    process: subprocess.Popen[bytes]
+    process: subprocess.Popen[bytes] | Forked
     log: IO[bytes]
     module: str = ""
     args: tuple[str, ...] = ()
@@ -52,20 +53,41 @@ class Fleet:
         self.children: list[Child] = []
         self.killed: set[str] = set()
         self.given_up: set[str] = set()  # dead children already dealt with (agents lost)
+        self.zygote: Zygote | None = None
+        self._zygote_log: IO[bytes] | None = None
 
-    def _spawn(self, module: str, args: Sequence[str], log: IO[bytes]) -> subprocess.Popen[bytes]:
+    def preload(self, modules: Sequence[str]) -> None:
+        """Start the fork server (sim/zygote.py) with these modules: the children started
+        after this are forked from it, their imports done once. Off with ZENSWARM_ZYGOTE=0;
+        if it fails to start, the children are started by exec, as without it."""
+        if not enabled() or self.zygote is not None:
+            return
+        self._zygote_log = open(self.run_dir / "zygote.log", "wb")  # noqa: SIM115 - in stop()
+        self.zygote = Zygote(modules, self._zygote_log)
+
+    def _spawn(
+        self, name: str, module: str, args: Sequence[str], log: IO[bytes]
+    ) -> subprocess.Popen[bytes] | Forked:
+        env = os.environ | {"PYTHONUNBUFFERED": "1"}
+        if self.zygote is not None and self.zygote.wait_ready():
+            try:
+                return self.zygote.spawn(module, args, str(self.run_dir / f"{name}.log"), env)
+            except OSError as err:
+                log.write(f"--- swarm up: {err}; started by exec ---\n".encode())
+                log.flush()
         return subprocess.Popen(
             [sys.executable, "-m", module, *args],
             stdout=log,
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
-            preexec_fn=_die_with_parent,
-            env=os.environ | {"PYTHONUNBUFFERED": "1"},
+            preexec_fn=die_with_parent,
+            env=env,
         )
 
     def start(self, name: str, module: str, args: list[str]) -> Child:
-        log = open(self.run_dir / f"{name}.log", "wb")  # noqa: SIM115 - closed in stop()
-        child = Child(name, self._spawn(module, args, log), log, module, tuple(args))
+        # appended to: a forked child opens the same file in append mode
+        log = open(self.run_dir / f"{name}.log", "ab")  # noqa: SIM115 - closed in stop()
+        child = Child(name, self._spawn(name, module, args, log), log, module, tuple(args))
         self.children.append(child)
         self._write_pids()
         return child
@@ -75,7 +97,7 @@ class Fleet:
         child.process.wait()
         child.log.write(f"\n--- swarm up: {why} ---\n".encode())
         child.log.flush()
-        child.process = self._spawn(child.module, child.args, child.log)
+        child.process = self._spawn(child.name, child.module, child.args, child.log)
         child.restarts += 1
         self._write_pids()
 
@@ -118,9 +140,17 @@ class Fleet:
                     child.process.kill()
                     child.process.wait()
                 child.log.close()
+            if group is others and self.zygote is not None:  # no child is forked any more
+                self.zygote.close()
+                self.zygote = None
+        if self._zygote_log is not None:
+            self._zygote_log.close()
+            zygote_log = Path(self._zygote_log.name)
+            if zygote_log.exists() and zygote_log.stat().st_size == 0:
+                zygote_log.unlink()  # a run folder shows it only when it says something
 
 
-def _wait(process: subprocess.Popen[bytes], deadline: float) -> None:
+def _wait(process: subprocess.Popen[bytes] | Forked, deadline: float) -> None:
     try:
         process.wait(timeout=max(0.0, deadline - time.monotonic()))
     except subprocess.TimeoutExpired:

@@ -54,6 +54,7 @@ from sim.recording import (
 )
 from sim.report import Reporter
 from sim.verdict import read_verdict
+from sim.zygote import preload_for
 
 DEFAULT_SCENARIO = Path(__file__).parent / "scenarios" / "city_blocks.toml"
 STOP_GRACE_S = 5.0
@@ -288,6 +289,7 @@ def _run(
     common = ["--connect", endpoint, "--fleet", fleet_name]
     scenario_file = str(run_dir / "scenario.toml")
     router_args = ["--listen", endpoint, "--fleet", fleet_name, *config_flag(configs, "router")]
+    fleet.preload(preload_for(scenario, bool(args.mavlink)))  # loads while the router starts
     router = fleet.start("router", "central.router", router_args)
     if not wait_for_port(port, 10.0) or router.process.poll() is not None:
         reporter.fail(f"the router did not start on {endpoint}; see {run_dir}/router.log")

@@ -48,7 +48,8 @@ def run_dir_of(runs: Path) -> Path | None:
 def child_pid(launcher: int, module: str, vehicle: int | None = None) -> int | None:
     for pid in children_of(launcher):
         try:
-            argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+            # NUL-separated, or one line of words (a child forked by sim/zygote.py, titled)
+            argv = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").split()
         except OSError:
             continue
         words = [a.decode() for a in argv]

@@ -3,10 +3,10 @@
 Each kind of wrong input of issue 11 (NaN, off the map, unknown ids, far stamps, replays,
 wrong senders, a jumping command id, and forged Truth, Assignment and VehicleState claiming
 every arrival) is published on the keys the processes subscribe to, early in a lockstep run
-of the default scenario. Every process must stay alive and count each as rejected (their
-Diagnostics queryables), central must reassign nothing because of them, and the run's
-verdict must be the sim's own: `swarm up` goes on after the forged arrival claims and ends
-with what the sim's verdict.json says.
+of the default scenario (its last target late, LATE_T3_S). Every process must stay alive and
+count each as rejected (their Diagnostics queryables), central must reassign nothing because
+of them, and the run's verdict must be the sim's own: `swarm up` goes on after the forged
+arrival claims and ends with what the sim's verdict.json says.
 """
 
 from __future__ import annotations
@@ -39,6 +39,20 @@ pytestmark = pytest.mark.integration
 HOUR_NS = 3600 * 10**9
 COUNTED_WITHIN_S = 30.0  # a bound on a loaded process's backlog, not on the refusal itself
 FORGED_SEQ = 10**6  # above any real sequence number of this short run
+# T3 appears this late (the default scenario: 8 s), so that the run outlasts the counting: a
+# lockstep run does not wait for central, and a starved central (the suite's load) was still
+# working through the forgeries when T3's arrival ended the run (seen once in make test)
+LATE_T3_S = 16.0
+
+
+def late_scenario(folder: Path) -> Path:
+    """The default scenario with T3 appearing at LATE_T3_S."""
+    text = DEFAULT_SCENARIO.read_text()
+    old = 'id = "T3"\nx_m = 2.2\ny_m = 3.8\nappear_at_s = 8.0'
+    assert old in text, "the default scenario's T3 changed: update this test"
+    path = folder / "late_t3.toml"
+    path.write_text(text.replace(old, old.replace("8.0", f"{LATE_T3_S}")))
+    return path
 
 
 class Forger:
@@ -124,11 +138,11 @@ def forge_everything(forger: Forger, keys: Keys, now_ns: int, tick: int) -> None
     forger.put(keys.actuation(1), foreign)
 
 
-def forge_arrivals(forger: Forger, keys: Keys, tick: int) -> None:
+def forge_arrivals(forger: Forger, keys: Keys, tick: int, scenario_path: Path) -> None:
     """What made the old `swarm up` print success: an Assignment of every target to vehicle
     1, Truths with it on each target, and its states claiming each arrival (stamped an hour
     ahead, which central refuses but the launcher's bus monitor takes)."""
-    scenario, _ = load_scenario(DEFAULT_SCENARIO)
+    scenario, _ = load_scenario(scenario_path)
     ids = tuple(t.id for t in scenario.targets)
     assignment = Assignment(
         header=forger.header("central/0", 0),
@@ -181,13 +195,13 @@ def rose(before: Diagnostics, after: Diagnostics) -> Counter[tuple[str, str]]:
 def test_forged_input_changes_nothing(processes: Processes, tmp_path: Path) -> None:
     port, fleet = free_port(), "forged"
     keys, endpoint = Keys(fleet), f"tcp/127.0.0.1:{port}"
-    runs = tmp_path / "runs"
+    runs, scenario = tmp_path / "runs", late_scenario(tmp_path)
     up = processes.start(
         "up",
         "-m",
         "central.cli",
         "up",
-        str(DEFAULT_SCENARIO),
+        str(scenario),
         "--lockstep",
         "--quiet",
         "--port",
@@ -216,11 +230,11 @@ def test_forged_input_changes_nothing(processes: Processes, tmp_path: Path) -> N
         wait_until(lambda: truths and raw["state"] and raw["camera"], 60, "the sim to tick")
         before = diagnostics(session, keys)
         now = truths[-1]
-        # before T3 appears (8 s): the sim's verdict cannot exist 2 s after the forgery
-        assert now.sim_time_ns < 6 * 10**9, "the run went too fast to forge in time"
+        # early, 10 s of sim time before T3 appears: the sim's verdict cannot come soon after
+        assert now.sim_time_ns < (LATE_T3_S - 10) * 10**9, "the run went too fast to forge in time"
         forger = Forger(session)
         forge_everything(forger, keys, now.sim_time_ns, now.tick)
-        forge_arrivals(forger, keys, now.tick)
+        forge_arrivals(forger, keys, now.tick, scenario)
         first_state, first_frame = raw["state"][0], raw["camera"][0]
         wait_until(lambda: len(raw["state"]) > 5 and len(raw["camera"]) > 5, 30, "newer ones")
         session.put(keys.state(1), first_state)  # replays of real samples, now old
@@ -317,7 +331,9 @@ def run_fuzzed(
     pace: str = "--lockstep",
 ) -> None:
     """`swarm up` on `scenario` with `count` fuzzed samples early in the run, sent in chunks
-    with the processes' Diagnostics read after each (the run may end before the last)."""
+    with the processes' Diagnostics read after each until they settle. The run may end before
+    the last: a chunk whose counts had not settled by then is left out of the share (some of
+    its refusals may never have been counted: seen when the run ended during the first)."""
     from tests.integration.fuzz import fuzz, subscribed_keys
 
     port, fleet = free_port(), "fuzzed"
@@ -351,23 +367,31 @@ def run_fuzzed(
         def running() -> bool:  # the sim's verdict ends the run: its children then go
             return up.poll() is None and next(runs.glob("*/verdict.json"), None) is None
 
+        counted = 0  # samples of the chunks whose refusals were all in when the counts settled
         while sent < count and running() and time.monotonic() - started < max_s:
             done = fuzz(session, targets, chunk, seed=11 + sent, max_s=max_s)
-            per_key.update(
-                {k: done // len(targets) + (i < done % len(targets)) for i, k in enumerate(targets)}
-            )
             sent += done
             found: dict[str, Diagnostics] = {}
             settled = -1
             for _ in range(30):  # until every process answers and its counts stop rising
                 found = diagnostics(session, keys)
                 total = sum(sum(d.rejected.values()) for d in found.values())
-                if (roles <= set(found) and total == settled) or not running():
+                if roles <= set(found) and total == settled:
+                    break
+                if not running():  # ended with this chunk's counts maybe not all in
+                    found = {}
                     break
                 settled = total
                 time.sleep(0.5)
-            assert roles <= set(found) or not running(), "a process stopped answering"
-            after = found if roles <= set(found) else after
+            else:
+                found = {}
+            if not found:  # this chunk is left out of the share: it may be in no count yet
+                assert not running(), "a process stopped answering, or its counts never settled"
+                break
+            per_key.update(
+                {k: done // len(targets) + (i < done % len(targets)) for i, k in enumerate(targets)}
+            )
+            counted, after = counted + done, found
         expected = rejected = 0
         for name, diag in after.items():
             old = before.get(name, diag)
@@ -377,9 +401,11 @@ def run_fuzzed(
                     rejected += diag.rejected.get(key, 0) - old.rejected.get(key, 0)
         share = rejected / max(expected, 1)
         print(
-            f"fuzz: {sent} samples sent on {len(targets)} keys; {rejected} of {expected} "
-            f"deliveries counted by the live processes as rejected ({100 * share:.2f} %)"
+            f"fuzz: {sent} samples sent on {len(targets)} keys, {counted} of them before the "
+            f"counts settled with the run going on; of their {expected} deliveries {rejected} "
+            f"were counted by the live processes as rejected ({100 * share:.2f} %)"
         )
+        assert counted > 0, "the run ended before any fuzzed chunk's counts settled"
         assert share >= 0.99
         up.wait(timeout=600)
     summary = read_summary(next(p for p in runs.iterdir() if p.is_dir() and not p.is_symlink()))

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from tests.integration.conftest import Processes
-from tests.integration.test_forged_input import run_fuzzed
+from tests.integration.test_forged_input import late_scenario, run_fuzzed
 
 pytestmark = pytest.mark.integration
 
@@ -16,4 +16,5 @@ pytestmark = pytest.mark.integration
 def test_fuzzed_samples_are_rejected_and_the_mission_succeeds(
     processes: Processes, tmp_path: Path
 ) -> None:
-    run_fuzzed(processes, tmp_path, count=2_000, max_s=20.0)
+    # the default scenario with its last target late: the run outlasts the fuzz and its count
+    run_fuzzed(processes, tmp_path, count=2_000, max_s=20.0, scenario=late_scenario(tmp_path))
