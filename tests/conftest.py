@@ -1,14 +1,16 @@
 """The suite's phases (`make test`): most tests run on two workers (pytest-xdist, one per
-core, a whole file to a worker); then the tests that run against the wall clock, marked
-`realtime` here by file (real-time swarms and MAVLink links), alone, one at a time, whose
-deadlines another worker's load would make them miss; last the one file that judges late
-ticks across processes under deliberate load, marked `solo`.
+core, a whole file to a worker) at nice 19; beside them, the tests that run against the wall
+clock, marked `realtime` here by file (real-time swarms and MAVLink links), one at a time at
+normal priority, so that the scheduler gives them a core whenever they want one; last the one
+file that judges late ticks across processes under deliberate load, marked `solo`, alone.
 
-Two at a time the real-time tests took 173-219 s instead of about 350 s (they wait on the clock
-most of the time: 0.9 of a core on average), but one run in five failed: a six-quadrotor
-MAVLink swarm in real time beside the TLS router test (963 late ticks, no target reached) and
-that router test's tokens late. So they stay one at a time. Lockstep and batch runs are judged
-in sim time and do not care, nor do the autopilot emulator's own tests that step it by hand
+Two real-time tests at a time, at the same priority, took 173-219 s instead of about 350 s
+(they wait on the clock most of the time: 0.9 of a core on average), but one run in five
+failed: a six-quadrotor MAVLink swarm in real time beside the TLS router test (963 late ticks,
+no target reached) and that router test's tokens late. So they stay one at a time; beside the
+sim-time tests they lose nothing, because those yield the CPU to them (nice 19: a weight of 15
+against 1024). Lockstep and batch runs are judged in sim time and do not care how slowly they
+run, nor do the autopilot emulator's own tests that step it by hand
 (sim/test_autopilot_flight.py) or read the launcher's flags (sim/test_launcher_mavlink.py)."""
 
 from __future__ import annotations
@@ -45,8 +47,10 @@ REALTIME_FILES = frozenset(
 )
 
 
-# Judged on the late ticks of their own processes: they run alone, after the rest (Makefile).
-SOLO_FILES = frozenset({"integration/test_realtime_health.py"})
+# Alone, after the rest (Makefile): the late ticks of its own processes under deliberate load;
+# and the ACL matrices, whose liveliness tokens over TLS once took more than 10 s to arrive
+# with the sim-time tests running beside (not seen alone, nor in 9 runs beside a lockstep swarm)
+SOLO_FILES = frozenset({"integration/test_realtime_health.py", "integration/test_security.py"})
 
 
 # The files that take the longest (minutes of wall time, `pytest --durations`), started

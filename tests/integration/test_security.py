@@ -273,7 +273,10 @@ def test_liveliness_and_queryables_only_from_their_owners(router: Router) -> Non
         agent1.liveliness().declare_token(f"{ROOT}/alive/central/0")  # a fake central
         agent1.declare_queryable(f"{ROOT}/central/status", lambda q: q.reply(q.key_expr, b"fake"))
         legit = {f"{ROOT}/alive/agent/1", f"{ROOT}/alive/router/0"}
-        wait_until(lambda: legit <= tokens, 10.0, "the allowed tokens")
+        try:
+            wait_until(lambda: legit <= tokens, 10.0, "the allowed tokens")
+        except pytest.fail.Exception:
+            pytest.fail(f"not all of {sorted(legit)} came within 10 s; seen: {sorted(tokens)}")
         time.sleep(SETTLE_S)  # the denied ones had as long, and more
         before_central = set(tokens)
         fake = [r for r in operator.get(f"{ROOT}/central/status", timeout=1.0) if r.ok]
