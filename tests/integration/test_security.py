@@ -268,6 +268,10 @@ def test_liveliness_and_queryables_only_from_their_owners(router: Router) -> Non
         operator.liveliness().declare_subscriber(
             f"{ROOT}/alive/*/*", lambda s: tokens.add(str(s.key_expr)), history=True
         )
+        # the router's own token, from the subscriber's history: the subscriber is in place at
+        # the router. Tokens declared before that, within a millisecond of the subscriber,
+        # could fall between its history and its live part (agent 1's, once in make test)
+        wait_until(lambda: f"{ROOT}/alive/router/0" in tokens, 10.0, "the router's token")
         agent1.liveliness().declare_token(f"{ROOT}/alive/agent/1")  # its own: allowed
         agent1.liveliness().declare_token(f"{ROOT}/alive/agent/2")  # a phantom vehicle
         agent1.liveliness().declare_token(f"{ROOT}/alive/central/0")  # a fake central
