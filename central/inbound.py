@@ -36,7 +36,9 @@ AHEAD_S = 10.0
 
 class CentralInbound:
     """Central's admission: `admit(now_s, key, message, clock_ns)` is True for a message to
-    handle; a refused one is counted in `rejections`. now_s: the host's monotonic clock."""
+    handle; a refused one is counted in `rejections`. now_s: the host's monotonic clock;
+    clock_ns: central's sim clock, None before the first camera frame (0 is a clock: the
+    first frame's, and forged states stamped an hour ahead at sim time 0 once went through)."""
 
     def __init__(
         self,
@@ -51,7 +53,7 @@ class CentralInbound:
         self.rejections = rejections if rejections is not None else Rejections()
         self.clock = ClockGuard()
 
-    def admit(self, now_s: float, key: str, message: Any, clock_ns: int) -> bool:
+    def admit(self, now_s: float, key: str, message: Any, clock_ns: int | None) -> bool:
         refusal = self._refusal(now_s, message, clock_ns)
         if refusal is None:
             if isinstance(message, CameraFrame):
@@ -63,7 +65,7 @@ class CentralInbound:
         self.rejections.reject(key, sender, detail, reason, accepted=True)
         return False
 
-    def _refusal(self, now_s: float, message: Any, clock_ns: int) -> Refusal | None:
+    def _refusal(self, now_s: float, message: Any, clock_ns: int | None) -> Refusal | None:
         match message:
             case CameraFrame():
                 return self._frame(now_s, message)
@@ -71,8 +73,7 @@ class CentralInbound:
                 if message.vehicle_id not in self.vehicle_ids:
                     known = ", ".join(str(v) for v in sorted(self.vehicle_ids))
                     return "unknown", f"vehicle {message.vehicle_id} is not in the fleet ({known})"
-                known_clock = clock_ns if clock_ns > 0 else None  # none before the first frame
-                found = stamp_problem(message.header.stamp_ns, known_clock, AHEAD_S)
+                found = stamp_problem(message.header.stamp_ns, clock_ns, AHEAD_S)
                 return ("stamp", found) if found is not None else None
             case AddTarget():
                 found = self._off_map(f"target {message.target_id}", message.x_m, message.y_m)

@@ -194,7 +194,7 @@ def _serve(session: zenoh.Session, keys: Keys, args: argparse.Namespace) -> int:
             for item in items:
                 # stamps judged against the camera clock as it arrives (the node's moves only
                 # when the pacer hands a tick over)
-                if inbound.admit(now, item.key, item.message, inbound.clock.clock_ns or 0):
+                if inbound.admit(now, item.key, item.message, inbound.clock.clock_ns):
                     batches += pacer.offer(item.message, now)
             for now_s, messages, barrier in batches:
                 out = handle(now_s, messages)

@@ -38,7 +38,8 @@ class Central:
 
     def feed(self, now_s: float, key: str, message: Any, wire: bool = True) -> list:
         decoded = self.wire.deliver(key, message) if wire else message
-        if decoded is None or not self.inbound.admit(now_s, key, decoded, self.node.sim_ns):
+        clock_ns = self.inbound.clock.clock_ns  # the camera clock, as central/process.py passes
+        if decoded is None or not self.inbound.admit(now_s, key, decoded, clock_ns):
             return []
         return self.node.handle(now_s, decoded)
 
@@ -135,6 +136,22 @@ def test_a_fleet_vehicle_s_state_an_hour_ahead_is_refused(central: Central) -> N
     central.feed(0.2, KEYS.state(2), forged)
     assert central.wire.rejected(KEYS.state(2), "stamp") == 1
     assert central.node.vehicles[2].last_state_ns == 0 and central.node.sim_ns == 10**9
+
+
+def test_at_sim_time_zero_a_state_an_hour_ahead_is_refused() -> None:
+    """The first camera frame is captured at 0: that is a clock, not the lack of one (in a
+    fast start, forged arrival claims stamped an hour ahead came at sim time 0 and were not
+    judged). Before any frame there is no clock to judge by, and a state is let in."""
+    running = Central()
+    for vid in (1, 2):
+        running.node.on_alive(vid, True)
+    early = stamped(state(1), 0, HOUR_NS)
+    assert running.feed(0.0, KEYS.state(1), early) is not None  # no clock yet: let in
+    assert running.wire.rejected(KEYS.state(1), "stamp") == 0
+    running.feed(0.0, KEYS.camera, running.frame(0.0))
+    running.feed(0.1, KEYS.state(2), stamped(state(2), 1, HOUR_NS))
+    assert running.wire.rejected(KEYS.state(2), "stamp") == 1
+    assert running.node.vehicles[2].last_state_ns == 0
 
 
 def test_replayed_and_foreign_states_are_refused(central: Central) -> None:
