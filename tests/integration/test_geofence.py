@@ -17,7 +17,6 @@ breach in central's status warnings naming vehicle 2 at a point outside the keep
 from __future__ import annotations
 
 import json
-import math
 import re
 import subprocess
 import sys
@@ -71,7 +70,8 @@ def test_keep_out_kept_kidnapped_vehicle_comes_back_and_a_new_zone_is_kept(
     def placed() -> bool:  # central knows where both vehicles are (it checks a fence on them)
         status = _swarm("status", "--json", "--run", str(run_dir))
         rows = json.loads(status.stdout)["vehicles"] if status.returncode == 0 else []
-        return len([v for v in rows if v["alive"] and math.isfinite(v["x_m"])]) == 2
+        # a vehicle with no state yet has no position: NaN, written as null in JSON
+        return len([v for v in rows if v["alive"] and v["x_m"] is not None]) == 2
 
     wait_until(placed, 120, "both vehicles in central's status")
     fence = ["--keep-in", *_vertices(KEEP_IN)]
