@@ -222,7 +222,11 @@ def test_pilot_takeover_yields_until_a_command(rig: Rig) -> None:
         f"udpin:127.0.0.1:{rig.gcs_port}", source_system=255, source_component=190
     )
     try:
-        assert gcs.wait_heartbeat(timeout=5) is not None
+        # the agent's loop goes on while the ground station waits for a heartbeat: a blocking
+        # wait stopped its setpoints meanwhile (the emulator's clock runs on, at SPEEDUP), and
+        # under load the offboard-loss failsafe (COM_OF_LOSS_T) fired first (seen in make test)
+        beat = rig.run_until(lambda: gcs.recv_match(type="HEARTBEAT", blocking=False), 5.0)
+        assert beat, "no heartbeat reached the ground station"
         asked_before = len(rig.node.autopilot.asked)
         gcs.mav.command_long_send(1, 1, 176, 0, 1, 3, 0, 0, 0, 0, 0)  # DO_SET_MODE POSCTL
         assert rig.run_until(lambda: rig.ap.nav_state is NavState.POSCTL, 5.0)
