@@ -7,7 +7,6 @@ their own and measures the telemetry gap of each restart.
 
 from __future__ import annotations
 
-import ctypes
 import json
 import os
 import signal
@@ -23,16 +22,9 @@ from typing import IO
 from sim.monitor import RunMonitor
 from sim.report import Reporter
 from sim.supervise import Action, Restart, SupervisionPolicy, TelemetryGap
-from sim.zygote import Forked, Zygote, enabled
+from sim.zygote import Forked, Zygote, die_with_parent, enabled
 
 STOP_GRACE_S = 5.0
-
-
-def die_with_parent() -> None:
-    """In the child, before exec: get SIGTERM when the launcher dies, however it dies."""
-    libc = ctypes.CDLL("libc.so.6", use_errno=True)
-    pr_set_pdeathsig = 1
-    libc.prctl(pr_set_pdeathsig, signal.SIGTERM)
 
 
 @dataclass

@@ -52,8 +52,16 @@ def _prctl(option: int, value: int) -> None:
         raise OSError(ctypes.get_errno(), f"prctl({option}) failed")
 
 
+def die_with_parent() -> None:
+    """In a child, before it runs: get SIGTERM when the launcher dies, however it dies."""
+    _prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
 def enabled() -> bool:
     return os.environ.get("ZENSWARM_ZYGOTE", "1") != "0"
+
+
+WARM_FAMILIES = {"ground": "ground", "quadrotor": "flight"}  # vehicle kind -> sim/warm.py's
 
 
 def preload_for(scenario: Scenario, mavlink: bool) -> list[str]:
@@ -65,9 +73,6 @@ def preload_for(scenario: Scenario, mavlink: bool) -> list[str]:
     kinds = {v.kind for v in scenario.vehicles}
     modules += [f"warm:{family}" for kind, family in WARM_FAMILIES.items() if kind in kinds]
     return modules + (["agent.autopilot_serve"] if mavlink else [])
-
-
-WARM_FAMILIES = {"ground": "ground", "quadrotor": "flight"}  # vehicle kind -> sim/warm.py's
 
 
 class Forked:
@@ -114,8 +119,6 @@ class Zygote:
 
     def __init__(self, preload: Sequence[str], log: IO[bytes]) -> None:
         _prctl(PR_SET_CHILD_SUBREAPER, 1)
-        from sim.children import die_with_parent
-
         self.process = subprocess.Popen(
             [sys.executable, "-m", "sim.zygote", *preload],
             stdin=subprocess.PIPE,
@@ -185,7 +188,7 @@ def _become(request: dict[str, Any], launcher: int) -> None:
     deadline = time.monotonic() + 5.0
     while os.getppid() != launcher and time.monotonic() < deadline:
         time.sleep(0.001)  # the intermediate is exiting: reparenting is a moment away
-    _prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    die_with_parent()
     if os.getppid() != launcher:  # the launcher died meanwhile
         os._exit(1)
     signal.signal(signal.SIGINT, signal.default_int_handler)
